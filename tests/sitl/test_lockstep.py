@@ -23,21 +23,31 @@ def scripted_flight(seed: int, scenario: str = "noise") -> list[bytes]:
     with running_sim(options) as sim:
         c = connect(sim.tcp_port)
         mav = c.mav
-        # a keyed target up front: this client answers every sample from the first one
-        mav.set_attitude_target_send(1, 1, 1, TYPE_MASK, [1, 0, 0, 0], 0, 0, 0, 0.5)
-        mav.command_long_send(
-            1,
-            1,
-            M.MAV_CMD_SET_MESSAGE_INTERVAL,
-            0,
-            M.MAVLINK_MSG_ID_ATTITUDE,
-            10_000,
-            0,
-            0,
-            0,
-            0,
-            0,
-        )
+        # the set-up in one write, read while time stands still for the first message: a
+        # keyed target (this client answers every sample from the first one) and the
+        # ATTITUDE rate. Sent apart, the second would land after however many idle waits
+        # (SIM_LSTEP_IDLE, wall time) the machine's load allowed, and shift the stream.
+        setup = [
+            mav.set_attitude_target_encode(1, 1, 1, TYPE_MASK, [1, 0, 0, 0], 0, 0, 0, 0.5),
+            mav.command_long_encode(
+                1,
+                1,
+                M.MAV_CMD_SET_MESSAGE_INTERVAL,
+                0,
+                M.MAVLINK_MSG_ID_ATTITUDE,
+                10_000,
+                0,
+                0,
+                0,
+                0,
+                0,
+            ),
+        ]
+        frames = b""
+        for m in setup:
+            frames += m.pack(mav)
+            mav.seq = (mav.seq + 1) % 256  # as MAVLink.send does after packing
+        c.write(frames)
         script = {
             1: lambda: mav.set_mode_send(
                 1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, M.COPTER_MODE_GUIDED_NOGPS
