@@ -111,6 +111,8 @@ class LinkSession:
         self.rates = RateMonitor(cfg.rate_window_s, cfg.rate_settle_s, cfg.rate_tolerance, 0.0)
         self.statustext = StatusTextLog()
         self.params: dict[str, ParamValue] = {}
+        # the newest ATTITUDE by the vehicle's clock (a reordered older one does not replace
+        # it: answers are judged stale against what the vehicle has already sent)
         self.latest_attitude: AttitudeSample | None = None
         self.record_frames = record_frames
         self.vehicle_frames = 0  # good frames from the vehicle so far
@@ -240,6 +242,7 @@ class LinkSession:
         self.vehicle_frames += 1
         is_clock = mtype in ("ATTITUDE", "SYSTEM_TIME")
         if is_clock and self.clock.observe(int(msg.time_boot_ms), now):
+            self.latest_attitude = None
             self._events.append(VehicleRebooted(int(msg.time_boot_ms)))
         t = self.clock.now(now)
         if mtype == "ATTITUDE":
@@ -247,7 +250,9 @@ class LinkSession:
             if sample is None:
                 self._nonfinite(mtype)
             else:
-                self.latest_attitude = sample
+                newest = self.latest_attitude
+                if newest is None or sample.time_boot_ms >= newest.time_boot_ms:
+                    self.latest_attitude = sample
                 self._events.append(AttitudeReceived(sample))
         elif mtype == "HEARTBEAT":
             self._follow_protocol(v2)

@@ -186,8 +186,8 @@ class GuardedStream:
         latest = self.v.latest_attitude
         late = latest is not None and latest.time_boot_ms - tb > self.max_lag_ms
         if self.t0_ms is None:
-            if late:
-                self.stale += 1
+            if latest is not None and latest.time_boot_ms > tb:
+                self.stale += 1  # a newer sample came first: the pass starts no earlier
                 return None
             self.t0_ms = tb
         k = round((tb - self.t0_ms) / self.dt_ms)

@@ -137,6 +137,16 @@ def test_a_target_for_a_superseded_sample_is_stale(ready: Harness) -> None:
         h.session.attitude_target(10_000, 0.0, 0.0, 0.0, 0.5, h.wall)
 
 
+def test_a_reordered_older_sample_does_not_make_a_stale_target_fresh(ready: Harness) -> None:
+    h = ready
+    # 10 100 overtook 10 000 on the way: the newest is still 10 100
+    h.deliver(h.vehicle.attitude(10_100), h.vehicle.attitude(10_000))
+    latest = h.session.latest_attitude
+    assert latest is not None and latest.time_boot_ms == 10_100
+    with pytest.raises(StaleTargetError, match="10000 ms but the vehicle has already sent 10100"):
+        h.session.attitude_target(10_000, 0.0, 0.0, 0.0, 0.5, h.wall)
+
+
 def test_pass_marker_is_named_value_int_ilc_pass(ready: Harness) -> None:
     h = ready
     h.session.pass_marker(5000, 3, h.wall)
