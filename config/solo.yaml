@@ -79,10 +79,12 @@ arducopter:                   # learning over ArduCopter's own loop: overrides o
   mu: 5.0
   lambda: 0.7
   qfilter_hz: 2.0             # zero-phase Q-filter on u_ilc
-  # Gustafsson's ends filter a pass's first and last samples as the rest; filtfilt's odd
-  # extension leaves them raw, and under sensor noise the learned roll/pitch term walked
-  # to its 30 deg limit there within a few passes (now at most 3.8 deg).
-  qfilter_edges: gustafsson
+  # A pass's first and last samples: filtfilt's odd extension leaves them raw, and under
+  # sensor noise the learned roll/pitch term walked to its 30 deg limit there within a
+  # few passes; Gustafsson's ends alone still let the differenced angles' noise in (up to
+  # 4.1 deg there, growing); tapered (those, and the step faded over 0.2 s at 2 Hz) keeps
+  # the ends at the middle's 0.2 deg, at the same still-air result (docs/robustness.md).
+  qfilter_edges: tapered
   learning_lead: 0
   rates: difference           # S from the angles' forward difference, not the gyro
   # An axis whose reference does not move (the held yaw of solo-sine) learns only the

@@ -12,13 +12,21 @@ with G the model gain (``inner_model``), giving S_j = (1 - lambda G_true/G) S_{j
 Samples with unknown S (NaN: gaps, the pass's last sample) keep their learned value: a
 missing sample teaches nothing, and holding is the one choice that cannot inject a step.
 
-The Q-filter's ends (``QEdges``): filtfilt's default odd extension pins the filtered term
-to its raw value at a pass's first and last samples (at 2 Hz and dt 0.01, 93 % of white
-noise comes through at sample 0, 18 % in the middle). Those samples barely move S, so
-eq. (60) does not contract them: under sensor noise the learned term random-walks there
-pass by pass (over ArduCopter's loop it reached its 30 deg limit at the start of a pass
-within five passes). Gustafsson's initial conditions ("gustafsson") filter the ends as the
-middle (26 % at sample 0); "odd" is kept for the setups that were tuned with it.
+The Q-filter's ends (``QEdges``): filtfilt's default odd extension pins the filtered
+term to its raw value at a pass's first and last samples (at 2 Hz and dt 0.01, 93 % of
+white noise comes through at sample 0, 18 % in the middle). Those samples barely move S,
+so eq. (60) does not contract them: under sensor noise the learned term random-walks
+there pass by pass (over ArduCopter's loop it reached its 30 deg limit at the start of a
+pass within five passes). Gustafsson's initial conditions ("gustafsson") filter white
+noise at the ends almost as in the middle (26 % at sample 0). But S from differenced
+angles carries blue noise (a second difference of the sensor noise), which Q removes in
+the middle and not at an end, where a filter has no neighbours on one side to cancel
+against: 60x the middle's share comes through at sample 0, still 25x at 0.1 s. "tapered"
+adds what that calls for: the step lambda G^-1 S fades in and out with a raised cosine
+over ``TAPER_PERIODS`` periods of the Q cutoff at each end (0.2 s at 2 Hz), so the ends
+learn from the middle through Q instead of from their own noise; those samples are also
+where a pass's non-repeating start state shows, which no feedforward can learn. "odd" is
+kept for the setups that were tuned with it.
 """
 
 from __future__ import annotations
@@ -33,7 +41,8 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 Vec3 = tuple[float, float, float]
 AxisCutoffs = tuple[float | None, float | None, float | None]
-QEdges = Literal["odd", "gustafsson"]
+QEdges = Literal["odd", "gustafsson", "tapered"]
+TAPER_PERIODS = 0.4  # "tapered": the fade at each end, in periods of the Q cutoff
 
 
 def learning_update(
@@ -71,6 +80,11 @@ def learning_update(
     np.multiply(S[lead:], scale, out=body)
     body[~np.isfinite(body)] = 0.0
     step[:, ~np.asarray(learn_axes, dtype=np.bool_)] = 0.0
+    if qfilter is not None and qfilter_edges == "tapered":
+        cutoff, dt = qfilter
+        for axis, hz in enumerate(cutoff if isinstance(cutoff, tuple) else (cutoff,) * 3):
+            if hz is not None:
+                step[:, axis] *= edge_taper(n, round(TAPER_PERIODS / (hz * dt)))
     step += u_ilc
     if qfilter is not None:
         cutoff, dt = qfilter
@@ -79,6 +93,17 @@ def learning_update(
         else:
             step = zero_phase_lowpass(step, cutoff, dt, edges=qfilter_edges)
     return np.clip(step, -limit, limit, out=step)
+
+
+def edge_taper(n: int, width: int) -> FloatArray:
+    """n weights: a raised cosine from 0 at each end to 1 ``width`` samples in."""
+    w = np.ones(n)
+    width = min(width, n // 2)
+    if width > 0:
+        rise = 0.5 - 0.5 * np.cos(np.pi * np.arange(width) / width)
+        w[:width] = rise
+        w[n - width :] = rise[::-1]
+    return w
 
 
 def axis_lowpass(
@@ -98,12 +123,13 @@ def zero_phase_lowpass(
     x: FloatArray, cutoff_hz: float, dt: float, order: int = 2, *, edges: QEdges = "odd"
 ) -> FloatArray:
     """Butterworth low-pass run forward and backward along axis 0: no phase lag, |H|^2;
-    the ends odd-extended or with Gustafsson's initial conditions (``edges``)."""
+    the ends odd-extended or with Gustafsson's initial conditions (``edges``: "odd", or
+    either of the others)."""
     nyq = 0.5 / dt
     if not 0 < cutoff_hz < nyq:
         raise ValueError(f"cutoff {cutoff_hz} Hz must be in (0, {nyq}) Hz")
     b, a = signal.butter(order, cutoff_hz / nyq)
-    if edges == "gustafsson":
+    if edges != "odd":
         y = signal.filtfilt(b, a, x, axis=0, method="gust")
     else:
         pad = min(3 * max(len(a), len(b)), x.shape[0] - 1)

@@ -19,7 +19,7 @@ import json
 import math
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, TypeVar, get_args
 
 import numpy as np
 
@@ -32,7 +32,7 @@ from solo_ilc.control.reference import Reference
 
 T = TypeVar("T")
 RATES: tuple[Rates, ...] = ("measured", "difference")
-QEDGES: tuple[QEdges, ...] = ("odd", "gustafsson")
+QEDGES: tuple[QEdges, ...] = get_args(QEdges)
 MODELS: dict[str, type[Any]] = {
     "PaperCascadeModel": PaperCascadeModel,
     "SecondOrderLoopModel": SecondOrderLoopModel,

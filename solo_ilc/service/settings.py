@@ -167,11 +167,13 @@ class ArduCopterProfile:
         ),
     )
     qfilter_edges: QEdges = field(
-        default="gustafsson",
+        default="tapered",
         metadata=spec(
-            doc="how the Q-filter treats a pass's first and last samples: gustafsson filters "
-            "them as the rest; odd (filtfilt's odd extension) leaves them nearly raw, and "
-            "sensor noise then walks the learned term there pass by pass"
+            doc="how learning treats a pass's first and last samples: tapered (Gustafsson's "
+            "ends, and the step faded in and out over 0.4 periods of the Q cutoff, where "
+            "the differenced angles' noise is not filtered away) or gustafsson (the filter "
+            "alone); odd (filtfilt's odd extension) leaves them nearly raw, and sensor "
+            "noise then walks the learned term there pass by pass"
         ),
     )
     excitation_lean_deg: float = field(

@@ -11,7 +11,13 @@ import pytest
 from solo_ilc.control.ilsmc import IlsmcGains
 from solo_ilc.control.inner_model import SecondOrderLoopModel
 from solo_ilc.control.iteration import IlsmcLearner
-from solo_ilc.control.learning import QEdges, learning_update, zero_phase_lowpass
+from solo_ilc.control.learning import (
+    TAPER_PERIODS,
+    QEdges,
+    edge_taper,
+    learning_update,
+    zero_phase_lowpass,
+)
 from solo_ilc.control.reference import Reference
 
 
@@ -107,6 +113,51 @@ def test_noise_does_not_walk_at_the_start_of_a_pass_through_gustafssons_q() -> N
     assert gust_middle == pytest.approx(odd_middle, rel=0.2)  # the same Q in the middle
     assert odd_start > 10.0 * odd_middle  # measured 22x: a random walk, nothing contracts it
     assert gust_start < 2.0 * gust_middle  # measured 1.3x
+
+
+def test_blue_noise_walks_at_a_passs_ends_through_gustafssons_q_not_when_tapered() -> None:
+    """As above, with the noise S gets from differenced angles: a second difference of
+    white noise, all high frequency. Q removes it in the middle; at an end it has no
+    neighbours on one side to cancel against, unless the step fades out there."""
+    n, cols, passes, dt, lam = 1000, 99, 20, 0.01, 0.7
+    spread: dict[str, tuple[float, float]] = {}
+    for edges in ("gustafsson", "tapered"):
+        rng = np.random.default_rng(4)
+        u = np.zeros((n, cols))
+        for _ in range(passes):
+            S = np.zeros((n, cols))
+            S[1:] = u[:-1]
+            S += 0.01 * np.diff(rng.standard_normal((n + 2, cols)), 2, axis=0)
+            u = learning_update_cols(u, S, lam, (2.0, dt), edges)
+        ends = np.concatenate([u[:3], u[-3:]])
+        spread[edges] = float(np.std(ends)), float(np.std(u[n // 2]))
+    gust_ends, gust_middle = spread["gustafsson"]
+    tapered_ends, tapered_middle = spread["tapered"]
+    assert tapered_middle == pytest.approx(gust_middle, rel=0.2)  # the same Q in the middle
+    assert gust_ends > 30.0 * gust_middle  # measured 70x
+    assert tapered_ends < 3.0 * tapered_middle  # measured 2.4x: Q ties them to the middle
+
+
+def test_the_taper_fades_the_step_over_its_width_at_both_ends_only() -> None:
+    w = edge_taper(100, 20)
+    assert w[0] == 0.0 and w[-1] == 0.0
+    np.testing.assert_array_equal(w[20:80], 1.0)
+    assert np.all(np.diff(w[:21]) > 0) and np.all(np.diff(w[79:]) < 0)
+    np.testing.assert_array_equal(w, w[::-1])
+    # in the update: the width is TAPER_PERIODS of each axis's cutoff (then Q smooths the
+    # fade: a third of the step at the ends); an unfiltered axis is not faded
+    S = np.ones((400, 3))
+    out = learning_update(
+        np.zeros((400, 3)), S, (1.0, 1.0, 1.0), 1.0, qfilter=((2.0, 1.0, None), 0.01),
+        qfilter_edges="tapered",
+    )  # fmt: skip
+    width = round(TAPER_PERIODS / (2.0 * 0.01))
+    for end in (0, -1):
+        assert -0.4 < out[end, 0] < -0.3 and -0.4 < out[end, 1] < -0.3
+    assert out[width + 10, 0] == pytest.approx(-1.0, abs=0.01)
+    assert out[width + 10, 1] > -0.75  # twice as wide at 1 Hz
+    assert out[4 * width, 1] == pytest.approx(-1.0, abs=0.03)
+    np.testing.assert_array_equal(out[:, 2], -1.0)
 
 
 def learning_update_cols(

@@ -72,7 +72,7 @@ def test_learning_over_arducopters_loop_gains_a_hundredfold_and_a_still_axis_get
     assert all(m < 0.5 for m in ident["margin"]), ident  # measured 0.31-0.33
     assert [p.outcome for p in report.passes] == ["completed"] * PASSES
     itae = _itae(report)
-    # Measured 249x (roll) and 304x (pitch), falling every pass; the issue asks 10x.
+    # Measured 242x (roll) and 290x (pitch), falling every pass; the issue asks 10x.
     assert np.all(itae[0, :2] >= 100.0 * itae[-1, :2]), f"less than 100x on roll/pitch:\n{itae}"
     assert np.all(np.diff(itae[:, :2], axis=0) < 0.0), f"roll/pitch not falling:\n{itae}"
     # The held yaw axis carries the coning coupling of roll and pitch (they swing 90 deg
@@ -91,7 +91,7 @@ def test_learning_over_arducopters_loop_gains_a_hundredfold_and_a_still_axis_get
     assert learning["learn_axes"] == [True, True, True]
     assert learning["axis_lambda"] == [profile.lam, profile.lam, 0.2]
     assert learning["axis_qfilter_hz"] == [profile.qfilter_hz, profile.qfilter_hz, 1.5]
-    assert learning["qfilter_edges"] == "gustafsson"
+    assert learning["qfilter_edges"] == "tapered"
     assert learning["c"] == list(profile.c) and learning["lambda"] == profile.lam
     assert learning["rates"] == "difference"  # S from the angles' forward difference
     # what was stored is what the record recomputes, and the per-axis fields made it
@@ -144,17 +144,23 @@ def test_under_sensor_noise_the_learned_term_stays_small_at_the_ends_and_on_the_
     assert [p.outcome for p in report.passes] == ["completed"] * NOISY
     for p in report.passes:
         u = np.degrees(load_feedforward(p.learned or "").u_ilc)
-        # Measured at most 1.7 deg on roll/pitch and 1.4 on yaw, at the start of a pass
-        # (still air: 0.18 and 0.013). With the Q odd-extended at the ends the start of a
-        # pass walked to the 30 deg limit on every axis within a few passes, and yaw
-        # learned like the others reached 8 deg (solo-sine, docs/robustness.md).
-        assert np.max(np.abs(u[:, :2])) < 4.0, (p.iteration, np.max(np.abs(u), axis=0))
-        assert np.max(np.abs(u[:, 2])) < 3.0, (p.iteration, np.max(np.abs(u), axis=0))
+        # Measured at most 0.23 deg on roll/pitch and 0.06 on yaw, anywhere in the pass
+        # (12 runs), the ends no more than the middle. With Gustafsson's ends alone the
+        # first and last samples reached 0.4-4.1 deg and grew pass by pass; with the Q
+        # odd-extended there the start walked to the 30 deg limit on every axis within a
+        # few passes, and yaw learned like the others reached 8 deg (docs/robustness.md).
+        assert np.max(np.abs(u[:, :2])) < 1.0, (p.iteration, np.max(np.abs(u), axis=0))
+        assert np.max(np.abs(u[:, 2])) < 0.5, (p.iteration, np.max(np.abs(u), axis=0))
+        ends = np.concatenate([u[:3], u[-3:]])
+        assert np.max(np.abs(ends)) <= np.max(np.abs(u[100:-100])), (p.iteration, ends)
     for p in report.passes:
-        # one update from the same log with odd ends: 12-26x more at the first samples
-        odd = np.degrees(_relearned(p.log, qfilter_edges="odd"))[:3, :2]
-        gust = np.degrees(_relearned(p.log))[:3, :2]
-        assert np.max(np.abs(odd)) > 5.0 * np.max(np.abs(gust)), (odd, gust)
+        # one update from the same log with other ends, at the first samples: odd's is
+        # 600-1500x the tapered one, Gustafsson's alone 29-97x (measured, 3 passes)
+        odd, gust, tapered = (
+            np.max(np.abs(np.degrees(_relearned(p.log, qfilter_edges=edges))[:3, :2]))
+            for edges in ("odd", "gustafsson", "tapered")
+        )
+        assert odd > 100.0 * tapered and gust > 10.0 * tapered, (odd, gust, tapered)
         # the still axis learns a small part of the noise the others would learn from it:
         # the gain alone gives 0.29 of it, the lower cutoff takes it to about 0.2
         mid = slice(200, -200)

@@ -36,7 +36,7 @@ def _with(tmp_path: Path, old: str, new: str) -> Path:
          "at most lambda (0.7)"),
         ("  still_qfilter_hz: 1.5", "  still_qfilter_hz: 3.0", "arducopter.still_qfilter_hz",
          "at most qfilter_hz (2)"),
-        ("  qfilter_edges: gustafsson", "  qfilter_edges: even", "arducopter.qfilter_edges",
+        ("  qfilter_edges: tapered", "  qfilter_edges: even", "arducopter.qfilter_edges",
          "one of"),
         ("  rates: difference", "  rates: gyro", "arducopter.rates", "one of"),
         ("  heartbeat_timeout_s: 3.0", "  heartbeat_timout_s: 3.0", "link.heartbeat_timout_s",
@@ -60,7 +60,7 @@ def test_the_shipped_sections_load_and_the_profile_overrides_the_controller() ->
     assert (c.c, c.mu, c.lam, c.qfilter_hz) == ((10.0, 10.0, 10.0), 5.0, 0.7, 2.0)
     assert cfg.arducopter.rates == "difference" and cfg.arducopter.learn_axes == "filtered"
     assert (cfg.arducopter.still_lambda, cfg.arducopter.still_qfilter_hz) == (0.2, 1.5)
-    assert cfg.arducopter.qfilter_edges == "gustafsson"
+    assert cfg.arducopter.qfilter_edges == "tapered"
     assert c.dt == cfg.controller.dt and c.u_ilc_limit == cfg.controller.u_ilc_limit
     assert cfg.controller.lam == 0.9, "the paper loop keeps Table 2"
     assert cfg.fly.pass_mode == "GUIDED" and cfg.safety.safe_mode == "LOITER"
@@ -81,7 +81,7 @@ def test_the_profile_says_how_an_axis_whose_reference_does_not_move_learns(
     filtered = learner("arducopter")
     assert filtered.learn_axes == (True, True, True)
     assert filtered.axis_lam == (0.7, 0.7, 0.2) and filtered.axis_qfilter_hz == (2.0, 2.0, 1.5)
-    assert filtered.qfilter_edges == "gustafsson"
+    assert filtered.qfilter_edges == "tapered"
     moving = learner("arducopter", "  learn_axes: moving")
     assert moving.learn_axes == (True, True, False) and moving.axis_lam is None
     alike = learner("arducopter", "  learn_axes: all")
