@@ -474,6 +474,15 @@ class Run:
             if end.outcome != "completed" and end.kind not in _RECOVERABLE:
                 code = 130 if end.kind == "interrupted" else 1
                 raise RunStoppedError(f"pass {j} aborted: {end.reason}", code)
+        last = self.report.passes[-1] if self.report.passes else None
+        if last is not None and last.outcome != "completed":
+            # a link loss or a rate change lets the run go on, but a run that ends on one
+            # has not flown what was asked: exit 1, as for any other aborted pass
+            raise RunStoppedError(
+                f"{self.o.iterations} pass(es) flown, the last aborted ({last.kind}): "
+                f"{last.reason}",
+                1,
+            )
         self.report.stopped = f"{self.o.iterations} pass(es) flown"
 
     def _verdict(self, r: PassReport) -> RunStoppedError | None:

@@ -152,6 +152,9 @@ def test_a_2_s_blackout_mid_pass_ends_it_as_link_lost_and_the_safe_mode_follows(
     run = fly_faulty(tmp_path, scenario, duration=8.0)
     (p,) = run.report.passes
     assert (p.outcome, p.kind) == ("aborted", "link_lost")
+    # the run may go on after a link loss, but one that ends on it did not fly what it
+    # was asked to: exit 1, saying so
+    assert run.report.exit_code == 1 and "the last aborted (link_lost)" in run.report.stopped
     silent = float(re.search(r"no ATTITUDE for ([0-9.]+) s", p.reason).group(1))  # type: ignore[union-attr]
     assert 0.3 <= silent < 0.4, "the watchdog: link_loss_s of silence, not less"
     assert p.learned is None and not (run.run_dir / "feedforward-0001.npz").exists()

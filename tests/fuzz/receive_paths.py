@@ -31,7 +31,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from sitl import SimOptions, Simulation
 from solo_ilc.link.codec import Frame, LinkCounters
-from solo_ilc.link.events import AttitudeReceived
+from solo_ilc.link.events import AttitudeReceived, VehicleRebooted
 from solo_ilc.link.session import LinkSession
 
 VEHICLE = (1, 1)
@@ -66,6 +66,7 @@ class ServicePath:
         self.frames: Counter[str] = Counter()  # rx frames by refusal ("" = decoded)
         self.frame_bytes: Counter[str] = Counter()
         self.sentinels = 0
+        self.newest_ms = -1  # the newest ATTITUDE since the last reboot the session saw
         self.session.receive(self.vehicle.heartbeat(), self.wall, datagram=True)
         assert self.session.vehicle_found
         self._take_frames()
@@ -98,7 +99,14 @@ class ServicePath:
         samples = [e.sample for e in events if isinstance(e, AttitudeReceived)]
         assert all(math.isfinite(x) for smp in samples for x in smp.angles + smp.rates)
         assert samples[-1].time_boot_ms == ms and samples[-1].angles == SENTINEL_ANGLES
-        assert s.latest_attitude is not None and s.latest_attitude.time_boot_ms == ms
+        for e in events:
+            if isinstance(e, VehicleRebooted):
+                self.newest_ms = -1
+            elif isinstance(e, AttitudeReceived):
+                self.newest_ms = max(self.newest_ms, e.sample.time_boot_ms)
+        # a decoded frame stamped in the future stays the newest (stale-target guard)
+        # until the clock calls the jump back a reboot
+        assert s.latest_attitude is not None and s.latest_attitude.time_boot_ms == self.newest_ms
         return v
 
     def _tally(self, piece: Piece, v: Verdict, decoded: list[Frame], refusals: int) -> None:
