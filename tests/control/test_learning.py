@@ -4,6 +4,7 @@ ends, a gain and a cutoff per axis."""
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -93,21 +94,34 @@ def test_gustafsson_ends_filter_noise_at_a_passs_ends_as_in_its_middle() -> None
     np.testing.assert_allclose(gust[300:-300], odd[300:-300], atol=1e-6)
 
 
-def test_noise_does_not_walk_at_the_start_of_a_pass_through_gustafssons_q() -> None:
+TOY_N, TOY_COLS = 1000, 99
+
+
+def _toy_passes(
+    edges: QEdges, noise: Callable[[np.random.Generator], np.ndarray], seed: int
+) -> np.ndarray:
     """An iteration-domain toy with the relative degree that matters: S(k) sees u(k - 1)
-    plus white noise, so u(0) moves no S at all. Eq. (60) contracts what Q passes in the
-    middle of the pass; at its ends, only what Q ties to the middle contracts."""
-    n, cols, passes, dt, lam = 1000, 99, 20, 0.01, 0.7
-    spread: dict[str, tuple[float, float]] = {}
+    plus ``noise``, so u(0) moves no S at all. Eq. (60) contracts what Q passes in the
+    middle of the pass; at its ends, only what Q ties to the middle contracts. 20 passes
+    of lambda 0.7 and a 2 Hz Q at dt 0.01 on TOY_COLS independent columns; the last u."""
+    rng = np.random.default_rng(seed)
+    u = np.zeros((TOY_N, TOY_COLS))
+    for _ in range(20):
+        S = np.zeros_like(u)
+        S[1:] = u[:-1]
+        S += noise(rng)
+        u = learning_update_cols(u, S, 0.7, (2.0, 0.01), edges)
+    return u
+
+
+def test_noise_does_not_walk_at_the_start_of_a_pass_through_gustafssons_q() -> None:
+    def white(rng: np.random.Generator) -> np.ndarray:
+        return 0.01 * rng.standard_normal((TOY_N, TOY_COLS))
+
+    spread = {}
     for edges in ("odd", "gustafsson"):
-        rng = np.random.default_rng(3)
-        u = np.zeros((n, cols))
-        for _ in range(passes):
-            S = np.zeros((n, cols))
-            S[1:] = u[:-1]
-            S += 0.01 * rng.standard_normal((n, cols))
-            u = learning_update_cols(u, S, lam, (2.0, dt), edges)
-        spread[edges] = float(np.std(u[0])), float(np.std(u[n // 2]))
+        u = _toy_passes(edges, white, seed=3)
+        spread[edges] = float(np.std(u[0])), float(np.std(u[TOY_N // 2]))
     odd_start, odd_middle = spread["odd"]
     gust_start, gust_middle = spread["gustafsson"]
     assert gust_middle == pytest.approx(odd_middle, rel=0.2)  # the same Q in the middle
@@ -116,21 +130,18 @@ def test_noise_does_not_walk_at_the_start_of_a_pass_through_gustafssons_q() -> N
 
 
 def test_blue_noise_walks_at_a_passs_ends_through_gustafssons_q_not_when_tapered() -> None:
-    """As above, with the noise S gets from differenced angles: a second difference of
-    white noise, all high frequency. Q removes it in the middle; at an end it has no
-    neighbours on one side to cancel against, unless the step fades out there."""
-    n, cols, passes, dt, lam = 1000, 99, 20, 0.01, 0.7
-    spread: dict[str, tuple[float, float]] = {}
+    """The noise S gets from differenced angles: a second difference of white noise, all
+    high frequency. Q removes it in the middle; at an end it has no neighbours on one side
+    to cancel against, unless the step fades out there."""
+
+    def blue(rng: np.random.Generator) -> np.ndarray:
+        return 0.01 * np.diff(rng.standard_normal((TOY_N + 2, TOY_COLS)), 2, axis=0)
+
+    spread = {}
     for edges in ("gustafsson", "tapered"):
-        rng = np.random.default_rng(4)
-        u = np.zeros((n, cols))
-        for _ in range(passes):
-            S = np.zeros((n, cols))
-            S[1:] = u[:-1]
-            S += 0.01 * np.diff(rng.standard_normal((n + 2, cols)), 2, axis=0)
-            u = learning_update_cols(u, S, lam, (2.0, dt), edges)
+        u = _toy_passes(edges, blue, seed=4)
         ends = np.concatenate([u[:3], u[-3:]])
-        spread[edges] = float(np.std(ends)), float(np.std(u[n // 2]))
+        spread[edges] = float(np.std(ends)), float(np.std(u[TOY_N // 2]))
     gust_ends, gust_middle = spread["gustafsson"]
     tapered_ends, tapered_middle = spread["tapered"]
     assert tapered_middle == pytest.approx(gust_middle, rel=0.2)  # the same Q in the middle
