@@ -5,7 +5,9 @@
 - the between-pass update (``IlsmcLearner.next_feedforward``: S from the states, then
   eq. (60)) for N = 2,000 and 200,000 samples (targets 0.2 ms and 20 ms);
 - one full 20 s simulated pass of plant + PID + ILSMC (no target: it sets how long the
-  paper reproduction takes).
+  paper reproduction takes);
+- iterations to converge: passes until the ITAE (all axes) is 10x and 100x below the
+  first pass's, on the paper's section 5.2 experiment, beside PD-ILC's in the same run.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from solo_ilc.control.iteration import IlsmcLearner
 from solo_ilc.control.pid import PidGains
 from solo_ilc.control.reference import Reference
 from solo_ilc.paper.controllers import build
+from solo_ilc.paper.experiments import fly
 from solo_ilc.paper.scenarios import PaperSettings, reference_62, tracking
 
 SECTION = "control"
@@ -148,6 +151,40 @@ def _full_pass(opts: BenchOptions) -> list[BenchRow]:
     ]
 
 
+def _passes_to(itae: list[float], factor: float) -> int | None:
+    """The first pass at or below the first pass's ITAE / ``factor`` (None: none)."""
+    return next((j for j, v in enumerate(itae) if v <= itae[0] / factor), None)
+
+
+def _convergence(opts: BenchOptions) -> list[BenchRow]:
+    cfg = load_config()
+    settings = PaperSettings(dt=cfg.controller.dt)
+    sc = tracking(cfg, settings)
+    itae = {
+        name: [
+            sum(p.values()) for p in fly(sc, build(name, sc, cfg), settings.passes).itae_per_pass()
+        ]
+        for name in ("ILSMC", "PD-ILC")
+    }
+    rows = []
+    for factor in (10.0, 100.0):
+        ours, theirs = _passes_to(itae["ILSMC"], factor), _passes_to(itae["PD-ILC"], factor)
+        # not reached: the passes flown, and the note says so (JSON has no infinity)
+        never = f"; not reached in {settings.passes} passes" if ours is None else ""
+        rows.append(
+            BenchRow(
+                SECTION,
+                f"passes to {factor:g}x lower ITAE, section 5.2 (ILSMC)",
+                float(settings.passes if ours is None else ours),
+                "passes",
+                baseline=None if theirs is None else float(theirs),
+                baseline_name="PD-ILC",
+                note=f"lambda {cfg.controller.lam:g}; pass 0 unlearned{never}",
+            )
+        )
+    return rows
+
+
 @register(SECTION)
 def control_section(opts: BenchOptions) -> list[BenchRow]:
-    return _per_sample(opts) + _update(opts) + _full_pass(opts)
+    return _per_sample(opts) + _update(opts) + _full_pass(opts) + _convergence(opts)

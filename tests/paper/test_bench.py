@@ -77,6 +77,11 @@ def test_bench_command_json_reports_every_target() -> None:
     assert any("numpy 3-vectors (median)" in n for n in names)
     assert any("N=2,000" in n for n in names) and any("N=200,000" in n for n in names)
     assert any("full 20 s simulated pass" in n for n in names)
+    # iterations to converge, beside PD-ILC's: Table 2's lambda 0.9 gains tenfold per pass
+    converge = [r for r in doc["rows"] if r["name"].startswith("passes to ")]
+    assert [r["name"].split(" ")[2] for r in converge] == ["10x", "100x"]
+    assert 1 <= converge[0]["value"] <= converge[1]["value"] <= 4, converge
+    assert all(r["baseline_name"] == "PD-ILC" and r["baseline"] >= 1 for r in converge)
     for r in doc["rows"]:
         assert r["value"] > 0 and r["unit"]
         if r["target"] is not None:
