@@ -201,6 +201,7 @@ class GuardedStream:
             return None
         if k >= self.n:
             self._marker_end(tb)
+            self._tail_gap(tb)
             self._end(
                 "completed",
                 "completed",
@@ -212,6 +213,9 @@ class GuardedStream:
 
     def _answer(self, k: int, s: AttitudeSample) -> None:
         raise NotImplementedError
+
+    def _tail_gap(self, time_boot_ms: int) -> None:
+        """The pass is over and its last samples never came (a hook, like ``_ended``)."""
 
     def _untargeted_too_long(self, k: int) -> bool:
         """The vehicle went ``link_loss_s`` without a target although samples came (we were
@@ -379,12 +383,8 @@ class PassFlight(GuardedStream):
             v.send_pass_marker(tb, -1)
         # -- from here on nothing delays the target: record ------------------------------
         now = tb / 1000.0
-        first = self.last_k + 1
-        if k != first:
-            self.writer.event(
-                "gap", f"samples {first}..{k - 1} missing", now, time_boot_ms=tb, k=k,
-                first=first, count=k - first,
-            )  # fmt: skip
+        if k != self.last_k + 1:
+            self._gap(k, tb)
         self._record(k, s, u, sent)
         self.writer.sample(out, x1, x2, time_boot_ms=tb, thrust=thrust, now=now)
         if self.hook is not None:
@@ -393,6 +393,18 @@ class PassFlight(GuardedStream):
             self.progress(k, self.n, math.degrees(max(abs(e) for e in out.e1)))
         if k == self.n - 1:
             self._end("completed", "completed", f"all {self.n} samples flown", k)
+
+    def _gap(self, k: int, time_boot_ms: int) -> None:
+        """Samples last_k + 1 .. k - 1 never came (k: the sample that came next, or n)."""
+        first = self.last_k + 1
+        self.writer.event(
+            "gap", f"samples {first}..{k - 1} missing", time_boot_ms / 1000.0,
+            time_boot_ms=time_boot_ms, k=k, first=first, count=k - first,
+        )  # fmt: skip
+
+    def _tail_gap(self, time_boot_ms: int) -> None:
+        if 0 <= self.last_k < self.n - 1:
+            self._gap(self.n, time_boot_ms)
 
     def _ended(self, end: PassEnd) -> None:
         latest = self.v.latest_attitude

@@ -670,7 +670,10 @@ class Run:
     ) -> PassReport:
         m = None if data is None or data.samples == 0 else pass_metrics(self.mission, data)
         samples = 0 if data is None else data.samples
-        span = 0 if data is None or end.k is None or end.k < 0 else end.k + 1
+        if end.outcome == "completed":  # a lost tail is missing too
+            span = self.mission.n
+        else:
+            span = 0 if data is None or end.k is None or end.k < 0 else end.k + 1
         return PassReport(
             iteration=j,
             attempt=attempt,

@@ -60,14 +60,15 @@ def _gaps_are_the_missing_samples(log: IterationLog, n: int) -> int:
     """Every sample not flown is in exactly one gap event, and the outcome counts them."""
     k = log.samples.k
     assert np.all(np.diff(k) > 0), "samples in order, none twice"
-    missing = sorted(set(range(int(k[-1]) + 1)) - set(k.tolist()))
+    missing = sorted(set(range(n)) - set(k.tolist()))
     covered: list[int] = []
     for e in log.events:
         if e.kind == "gap":
             covered += range(e.data["first"], e.data["first"] + e.data["count"])
-    assert covered == missing
-    assert log.outcome is not None
-    assert log.outcome["missing"] == len(missing) and log.outcome["samples"] == len(k)
+    assert covered == missing, "a lost tail is a gap too"
+    assert log.outcome is not None and log.outcome["samples"] == len(k)
+    # the outcome's own count is of the span it flew, first_k .. last_k
+    assert log.outcome["missing"] == sum(m < int(k[-1]) for m in missing)
     assert int(k[-1]) + 1 <= n
     return len(missing)
 
@@ -79,10 +80,10 @@ def _completed_with_gaps(run: FaultRun, n: int) -> tuple[IterationLog, int]:
     assert log.complete and log.outcome is not None and log.outcome["outcome"] == "completed"
     missing = _gaps_are_the_missing_samples(log, n)
     # the pass ends at its last sample, or when a later one shows the last was lost:
-    # missing counts the gaps up to the last sample flown (the outcome's last_k)
-    last_k = log.outcome["last_k"]
-    assert p.missing == missing and p.samples + missing == last_k + 1 and last_k >= n - 5
-    return log, n - p.samples
+    # either way every sample of the pass is flown or missing
+    assert p.missing == missing and p.samples + missing == n
+    assert log.outcome["last_k"] >= n - 5
+    return log, missing
 
 
 @dataclass
