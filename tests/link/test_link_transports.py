@@ -87,6 +87,27 @@ async def udp_vehicle(**connect: Any) -> AsyncIterator[tuple[Vehicle, PeerVehicl
         await v.close()
 
 
+@contextlib.asynccontextmanager
+async def tcp_vehicle() -> AsyncIterator[tuple[Vehicle, PeerVehicle, list[StreamPeer]]]:
+    """A peer vehicle serving TCP, our Vehicle its client; every connection it accepted."""
+    peer = PeerVehicle()
+    conns: list[StreamPeer] = []
+
+    def factory() -> StreamPeer:
+        conns.append(StreamPeer(peer))
+        return conns[-1]
+
+    server = await asyncio.get_running_loop().create_server(factory, "127.0.0.1", 0)
+    port = server.sockets[0].getsockname()[1]
+    v = await Vehicle.connect(f"tcp:127.0.0.1:{port}", CFG, heartbeat_timeout_s=5.0)
+    try:
+        yield v, peer, conns
+    finally:
+        peer.close()
+        server.close()
+        await v.close()
+
+
 def test_udpin_answers_the_vehicle_that_spoke() -> None:
     async def main() -> None:
         v = await Vehicle.connect("udpin:127.0.0.1:0", CFG, heartbeat_timeout_s=None)
@@ -118,19 +139,11 @@ def test_udpout_sends_first_and_hears_replies() -> None:
 
 def test_tcp_client_reconnects_after_the_vehicle_drops_it() -> None:
     async def main() -> None:
-        peer = PeerVehicle()
-        conns: list[StreamPeer] = []
-
-        def factory() -> StreamPeer:
-            conns.append(StreamPeer(peer))
-            return conns[-1]
-
-        server = await asyncio.get_running_loop().create_server(factory, "127.0.0.1", 0)
-        port = server.sockets[0].getsockname()[1]
-        warnings: list[str] = []
-        v = await Vehicle.connect(f"tcp:127.0.0.1:{port}", CFG, heartbeat_timeout_s=5.0)
-        v.add_listener(lambda e: warnings.append(e.kind) if isinstance(e, LinkWarning) else None)
-        try:
+        async with tcp_vehicle() as (v, peer, conns):
+            warnings: list[str] = []
+            v.add_listener(
+                lambda e: warnings.append(e.kind) if isinstance(e, LinkWarning) else None
+            )
             await _exercise(v, peer)
             assert conns[0].transport is not None
             conns[0].transport.close()  # the vehicle end hangs up
@@ -139,10 +152,6 @@ def test_tcp_client_reconnects_after_the_vehicle_drops_it() -> None:
             before = len(peer.of("HEARTBEAT"))
             await peer.wait_for("HEARTBEAT", before + 1)
             assert await v.set_mode("LOITER") == "LOITER"
-        finally:
-            peer.close()
-            server.close()
-            await v.close()
 
     run(main)
 
@@ -243,31 +252,21 @@ def test_no_vehicle_times_out_in_vehicle_time_with_a_clear_message() -> None:
 
 def test_a_raising_listener_or_tap_is_counted_and_reported_and_tcp_stays_up() -> None:
     async def main() -> None:
-        peer = PeerVehicle()
-        conns: list[StreamPeer] = []
+        async with tcp_vehicle() as (v, peer, conns):
+            events: list[Event] = []
+            frames: list[Frame] = []
 
-        def factory() -> StreamPeer:
-            conns.append(StreamPeer(peer))
-            return conns[-1]
+            def broken(ev: Event) -> None:
+                raise RuntimeError("listener bug")
 
-        server = await asyncio.get_running_loop().create_server(factory, "127.0.0.1", 0)
-        port = server.sockets[0].getsockname()[1]
-        v = await Vehicle.connect(f"tcp:127.0.0.1:{port}", CFG, heartbeat_timeout_s=5.0)
-        events: list[Event] = []
-        frames: list[Frame] = []
+            def broken_tap(frame: Frame) -> None:
+                raise ValueError("tap bug")
 
-        def broken(ev: Event) -> None:
-            raise RuntimeError("listener bug")
-
-        def broken_tap(frame: Frame) -> None:
-            raise ValueError("tap bug")
-
-        # The broken ones first: the others after them must still see everything.
-        v.add_listener(broken)
-        v.add_frame_tap(broken_tap)
-        v.add_listener(events.append)
-        v.add_frame_tap(frames.append)
-        try:
+            # The broken ones first: the others after them must still see everything.
+            v.add_listener(broken)
+            v.add_frame_tap(broken_tap)
+            v.add_listener(events.append)
+            v.add_frame_tap(frames.append)
             before = len(peer.of("HEARTBEAT"))
             await _exercise(v, peer)  # modes, arming, params, a target: over the same TCP
             await peer.wait_for("HEARTBEAT", before + 1)
@@ -288,9 +287,5 @@ def test_a_raising_listener_or_tap_is_counted_and_reported_and_tcp_stays_up() ->
             # the good tap sees the target at the next batch, as it always did
             await v.wait_for(lambda: sent("SET_ATTITUDE_TARGET"), 5.0, "the target in the tap")
             assert sent("COMMAND_LONG") and sent("PARAM_REQUEST_READ")
-        finally:
-            peer.close()
-            server.close()
-            await v.close()
 
     run(main)
