@@ -72,9 +72,17 @@ def test_learning_over_arducopters_loop_gains_a_hundredfold_and_a_still_axis_get
     assert all(m < 0.5 for m in ident["margin"]), ident  # measured 0.31-0.33
     assert [p.outcome for p in report.passes] == ["completed"] * PASSES
     itae = _itae(report)
-    # Measured 242x (roll) and 290x (pitch), falling every pass; the issue asks 10x.
+    # Measured 242x (roll) and 290x (pitch); the issue asks 10x.
     assert np.all(itae[0, :2] >= 100.0 * itae[-1, :2]), f"less than 100x on roll/pitch:\n{itae}"
-    assert np.all(np.diff(itae[:, :2], axis=0) < 0.0), f"roll/pitch not falling:\n{itae}"
+    # Falling every pass down to the floor. There (passes 8-9, within 5 % of the last) the
+    # start state, settled within tolerance at a moment that varies from run to run, moves
+    # it by a few tenths of a percent either way (CI: pitch 0.024028 -> 0.024069): at the
+    # floor a pass may not rise by more than 1 %.
+    prev, this = itae[:-1, :2], itae[1:, :2]
+    at_floor = prev < 1.05 * itae[-1, :2]
+    assert np.all((this < prev) | (at_floor & (this < 1.01 * prev))), f"not falling:\n{itae}"
+    # and fast while far from it: passes 1-4 at most 0.38x the one before (measured)
+    assert np.all(this[:4] < 0.5 * prev[:4]), f"not halving while far from the floor:\n{itae}"
     # The held yaw axis carries the coning coupling of roll and pitch (they swing 90 deg
     # apart): frozen, its ITAE follows their amplitude product, which learning brings up to
     # the reference's (5.89 x 5.95 -> 6.00 x 6.00 deg: +2.7 %, within 1e-4). Learning it
