@@ -34,7 +34,10 @@ def _flushed_samples(log: Path) -> int:
 
 def test_the_vehicle_killed_mid_pass_ends_the_pass_and_the_run_safely(tmp_path: Path) -> None:
     k = random.Random(SEED).randrange(50, 300)
-    mission = sine_profile(tmp_path, 5.0, "crash-sine")
+    # 30 s, so the pass is still flying when the poll (it reads the MCAP being written)
+    # sees sample k: a 5 s pass in lockstep lasts about 0.1 s of wall time, and under
+    # load the kill once landed after it, in the next pass
+    mission = sine_profile(tmp_path, 30.0, "crash-sine")
     run = tmp_path / "run"
     config = write_config(tmp_path, safety={"link_recovery_s": RECOVERY_S})
     proc = start_fly(run, mission, 2, "--config", str(config), "--json")
