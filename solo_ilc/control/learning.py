@@ -88,10 +88,11 @@ def learning_update(
     step += u_ilc
     if qfilter is not None:
         cutoff, dt = qfilter
+        edges: QEdges = "odd" if qfilter_edges == "odd" else "gustafsson"  # the filter's part
         if isinstance(cutoff, tuple):
-            step = axis_lowpass(step, cutoff, dt, qfilter_edges)
+            step = axis_lowpass(step, cutoff, dt, edges)
         else:
-            step = zero_phase_lowpass(step, cutoff, dt, edges=qfilter_edges)
+            step = zero_phase_lowpass(step, cutoff, dt, edges=edges)
     return np.clip(step, -limit, limit, out=step)
 
 
@@ -123,13 +124,12 @@ def zero_phase_lowpass(
     x: FloatArray, cutoff_hz: float, dt: float, order: int = 2, *, edges: QEdges = "odd"
 ) -> FloatArray:
     """Butterworth low-pass run forward and backward along axis 0: no phase lag, |H|^2;
-    the ends odd-extended or with Gustafsson's initial conditions (``edges``: "odd", or
-    either of the others)."""
+    the ends odd-extended or with Gustafsson's initial conditions (``edges``)."""
     nyq = 0.5 / dt
     if not 0 < cutoff_hz < nyq:
         raise ValueError(f"cutoff {cutoff_hz} Hz must be in (0, {nyq}) Hz")
     b, a = signal.butter(order, cutoff_hz / nyq)
-    if edges != "odd":
+    if edges == "gustafsson":
         y = signal.filtfilt(b, a, x, axis=0, method="gust")
     else:
         pad = min(3 * max(len(a), len(b)), x.shape[0] - 1)
