@@ -50,6 +50,9 @@ safety:
   link_loss_s: 0.3            # no ATTITUDE this long in a pass: the pass ends (GUID_TIMEOUT is 3 s)
   link_recovery_s: 10.0       # after a link loss, wait this long for the vehicle before giving up
   safe_mode: LOITER           # what the service commands when it ends a pass itself
+  max_path_error_m: 20.0      # a waypoint pass this far from its plan ends at once (pass 0 of
+                              # circle-climb, unlearned, strays 16.1 m: position is open loop)
+  min_altitude_m: 1.5         # m above home: a pass below this ends at once
 
 fly:
   pass_mode: GUIDED           # GUIDED: no mode change between the reset and the pass
@@ -67,6 +70,7 @@ fly:
   stop_itae: null             # Remark 2: [roll, pitch, yaw] ITAE (deg s^2) at which learning stops
   divergence_ratio: 1.5       # a pass's ITAE beyond 1.5x the first's: learning diverges, stop
   learn_aborted: false        # an aborted pass is logged and marked, not learned from
+  learn_path: true            # a waypoint mission learns its flown path too (path:)
 
 arducopter:                   # learning over ArduCopter's own loop: overrides of controller:
   # The paper's c = 50, mu = 10, lambda = 0.9 diverge over ArduCopter's cascade (its lag

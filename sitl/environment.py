@@ -1,10 +1,11 @@
-"""What the world does to the vehicle: disturbance torques and sensor noise, seeded.
+"""What the world does to the vehicle: disturbance torques, wind and sensor noise, seeded.
 
 The pass clock starts at the ILC_PASS marker (docs/link.md). The step disturbance of
-eq. (63) and the gusts act in pass time only; a gust's realisation depends on the seed and
-the pass index alone, so a pass repeats exactly from run to run and differs from the pass
-before. Noise comes from one stream per run, drawn once per loop tick, so lockstep runs
-with the same seed measure the same values.
+eq. (63) and the gusts (of torque and of wind) act in pass time only; a gust's realisation
+depends on the seed and the pass index alone, so a pass repeats exactly from run to run
+and differs from the pass before. The wind's steady part and its field over the ground
+blow always. Noise comes from one stream per run, drawn once per loop tick, so lockstep
+runs with the same seed measure the same values.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import math
 
 import numpy as np
 
-from sitl.scenario import GustConfig, NoiseConfig, StepDisturbance
+from sitl.scenario import GustConfig, NoiseConfig, StepDisturbance, WindConfig
 
 Vec3 = tuple[float, float, float]
 _BLOCK = 4096
@@ -113,3 +114,46 @@ class Disturbance:
             g[2] = a * g[2] + b * std[2] * n[2]
             dx, dy, dz = dx + g[0], dy + g[1], dz + g[2]
         return (dx, dy, dz)
+
+
+class Wind:
+    """The air's velocity (m/s NED) where the vehicle is: ``mean``, plus the field
+    A (sin(2 pi e / L), cos(2 pi n / L)) over the ground, plus, during a pass, gusts: a
+    first-order (Ornstein-Uhlenbeck) process per horizontal axis, seeded by the pass."""
+
+    def __init__(self, cfg: WindConfig, seed: int, dt: float) -> None:
+        self.cfg = cfg
+        self.seed = seed
+        self._k = 2.0 * math.pi / cfg.field_wavelength
+        self._gust = [0.0, 0.0]
+        self._stream: NormalStream | None = None
+        self.set_dt(dt)
+
+    def set_dt(self, dt: float) -> None:
+        """The loop tick the gusts are drawn at (their statistics do not depend on it)."""
+        self._a = math.exp(-dt / self.cfg.gust_tau)
+        self._b = math.sqrt(1.0 - self._a * self._a) * self.cfg.gust_std
+
+    def begin_pass(self, index: int) -> None:
+        self._gust = [0.0, 0.0]
+        if self.cfg.gust_std > 0.0:
+            self._stream = NormalStream(self.seed, (0x71, max(index, 0)), 2)
+
+    def end_pass(self) -> None:
+        self._stream = None
+        self._gust = [0.0, 0.0]
+
+    def velocity(self, north: float, east: float) -> Vec3:
+        """The wind for the step starting now, at ``north``, ``east`` (m from the origin)."""
+        m, amp = self.cfg.mean, self.cfg.field_amplitude
+        g = self._gust
+        stream = self._stream
+        if stream is not None:
+            n = stream.draw()
+            g[0] = self._a * g[0] + self._b * n[0]
+            g[1] = self._a * g[1] + self._b * n[1]
+        return (
+            m[0] + amp * math.sin(self._k * east) + g[0],
+            m[1] + amp * math.cos(self._k * north) + g[1],
+            m[2],
+        )

@@ -76,6 +76,23 @@ class GustConfig:
 
 
 @dataclass(frozen=True)
+class WindConfig:
+    """The air the vehicle flies in (drag acts on the airspeed): a steady wind, a field
+    that varies over the ground and is the same at the same place every pass (what path
+    learning can learn), and gusts that differ every pass (what it cannot)."""
+
+    mean: Vec3 = field(default=(0.0, 0.0, 0.0), metadata=spec(doc="m/s north, east, down"))
+    field_amplitude: float = field(
+        default=0.0, metadata=spec(ge=0, le=20, doc="m/s, horizontal, varying with position")
+    )
+    field_wavelength: float = field(default=30.0, metadata=spec(gt=0, doc="m"))
+    gust_std: float = field(
+        default=0.0, metadata=spec(ge=0, le=20, doc="m/s per horizontal axis, stationary")
+    )
+    gust_tau: float = field(default=2.0, metadata=spec(gt=0, doc="correlation time, s"))
+
+
+@dataclass(frozen=True)
 class NoiseConfig:
     """Sensor noise: the vehicle's own loops and its telemetry see the same measurement."""
 
@@ -139,6 +156,7 @@ class Scenario:
     airframe: AirframeConfig = field(default_factory=AirframeConfig)
     disturbance: StepDisturbance | None = None
     gusts: GustConfig | None = None
+    wind: WindConfig | None = None
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     faults: FaultConfig = field(default_factory=FaultConfig)
     params: dict[str, float] = field(default_factory=dict)

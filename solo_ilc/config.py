@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from solo_ilc.configio import from_mapping, load_yaml_file, spec
+from solo_ilc.control.path_learning import PathLearningConfig
 from solo_ilc.link.config import LinkConfig
 from solo_ilc.service.settings import ArduCopterProfile, FlyConfig, SafetyConfig
 
@@ -149,6 +150,7 @@ class SoloConfig:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     fly: FlyConfig = field(default_factory=FlyConfig)
     arducopter: ArduCopterProfile = field(default_factory=ArduCopterProfile)
+    path: PathLearningConfig = field(default_factory=PathLearningConfig)
 
     def __post_init__(self) -> None:
         c = self.arducopter_controller()  # the profile's overrides must make a valid controller

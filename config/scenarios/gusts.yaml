@@ -12,3 +12,12 @@ gusts:
   tau: 0.3
 params:
   ANGLE_MAX: 4500
+# Wind for the path (drag acts on the airspeed): a steady 1.1 m/s from the south-east, a
+# field of 0.8 m/s over 25 m that is the same at the same place every pass (learnable),
+# and gusts of 0.4 m/s per axis, 2 s correlation, that differ every pass (not learnable).
+wind:
+  mean: [1.0, -0.5, 0.0]
+  field_amplitude: 0.8
+  field_wavelength: 25.0
+  gust_std: 0.4
+  gust_tau: 2.0

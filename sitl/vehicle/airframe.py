@@ -2,8 +2,8 @@
 
 Attitude: solo_ilc.control.plant.AttitudePlant, eqs. (46)-(52), with the simulated (true)
 inertia, its gyroscopic torque and the disturbance input. Translation: collective thrust
-along the body -z axis (ZYX Euler, as ArduPilot), gravity, linear drag, in a north-east-
-down frame about the EKF origin. The ground holds the vehicle level and still until the
+along the body -z axis (ZYX Euler, as ArduPilot), gravity, linear drag on the airspeed
+(the velocity relative to the wind), in a north-east-down frame about the EKF origin. The ground holds the vehicle level and still until the
 thrust lifts it.
 """
 
@@ -45,7 +45,9 @@ class Airframe:
         """Height above the origin (the ground), m."""
         return -self.pos[2]
 
-    def step(self, torque: Vec3, disturbance: Vec3, thrust: float) -> None:
+    def step(
+        self, torque: Vec3, disturbance: Vec3, thrust: float, wind: Vec3 = (0.0, 0.0, 0.0)
+    ) -> None:
         self.torque = torque
         self.thrust = thrust
         dt = self.plant.dt
@@ -63,9 +65,9 @@ class Airframe:
             self.on_ground = False
         a = thrust / self.mass
         v, p, k = self.vel, self.pos, self.drag
-        an = -a * zn - k * v[0]
-        ae = -a * ze - k * v[1]
-        ad = self.gravity - a * zd - k * v[2]
+        an = -a * zn - k * (v[0] - wind[0])
+        ae = -a * ze - k * (v[1] - wind[1])
+        ad = self.gravity - a * zd - k * (v[2] - wind[2])
         self.x1, self.x2 = self.plant.step(self.x1, self.x2, torque, disturbance)
         # semi-implicit Euler: velocity first, position with the new velocity
         v[0] += an * dt

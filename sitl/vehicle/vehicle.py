@@ -17,7 +17,7 @@ import struct
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sitl.environment import Disturbance, SensorNoise
+from sitl.environment import Disturbance, SensorNoise, Wind
 from sitl.params import ParamStore
 from sitl.scenario import Scenario
 from sitl.vehicle.airframe import Airframe
@@ -98,6 +98,7 @@ class Vehicle:
         self.tick_us = round(self.airframe.dt * 1e6)
         self.noise = SensorNoise(scenario.noise, seed)
         self.disturbance = Disturbance(scenario.disturbance, scenario.gusts, seed, self.airframe.dt)
+        self.wind = None if scenario.wind is None else Wind(scenario.wind, seed, self.airframe.dt)
         self.nav = PositionControl(self._nav_gains(), vc.mass, vc.gravity, self.thrust_max)
         every: list[Mode] = [
             Stabilize(),
@@ -220,6 +221,8 @@ class Vehicle:
         if abs(dt - self.airframe.dt) > 1e-12:
             self.airframe.set_dt(dt)
             self.disturbance.dt = dt
+            if self.wind is not None:
+                self.wind.set_dt(dt)
             self.tick_us = round(dt * 1e6)
         if kind == PAPER:
             if self._paper is None or self.inner_kind != PAPER or self._paper.dt != dt:
@@ -393,11 +396,15 @@ class Vehicle:
         cleared so H(k) of eq. (57) follows from the pass's own samples (the sum of
         eq. (53) starts at the pass's first sample)."""
         self.disturbance.begin_pass(index, t0_us)
+        if self.wind is not None:
+            self.wind.begin_pass(index)
         if self._paper is not None:
             self._paper.reset()
 
     def end_pass(self) -> None:
         self.disturbance.end_pass()
+        if self.wind is not None:
+            self.wind.end_pass()
 
     def guided_mode(self) -> Guided | None:
         return self.mode if isinstance(self.mode, Guided) else None
@@ -460,7 +467,8 @@ class Vehicle:
             torque = self._ardu.update(
                 None if self.rate_only else self.att_cmd, self.rate_cmd, self.y1, self.y2
             )
-        af.step(torque, self.disturbance.torque(self.time_us), thrust)
+        wind = _ZERO if self.wind is None else self.wind.velocity(af.pos[0], af.pos[1])
+        af.step(torque, self.disturbance.torque(self.time_us), thrust, wind)
         self.time_us += self.tick_us
         self._landing_checks()
 

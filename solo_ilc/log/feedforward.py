@@ -5,7 +5,10 @@ Arrays (see docs/formats.md): ``format``, ``iteration``, ``dt``, ``t`` (N), ``u_
 (N, 3, rad), ``reference_sha256`` (``MissionReference.digest`` of the reference it belongs
 to), ``controller_sha256`` (``learning_record.controller_digest`` of the learning setup),
 ``source_log`` (the pass log it was learned from, '' for pass 0), ``S`` (N, 3: the S_{j-1}
-the update used, NaN where unknown; absent for pass 0) and ``meta_json`` (free JSON).
+the update used, NaN where unknown; absent for pass 0), ``meta_json`` (free JSON) and, for
+a run that learns its path, ``path_accel`` (N, 2: m/s^2 north, east added to the planned
+acceleration) with ``path_climb`` (N: m/s added to the climb rate): one file, so the
+attitude term and the path correction flown with it are written (or not) together.
 
 Files are written atomically (``atomic``) and never replaced; loading checks every array
 and refuses a file that does not fit the run's reference, naming the file and the array.
@@ -48,6 +51,8 @@ class Feedforward:
     source_log: str = ""
     S: FloatArray | None = None
     meta: Mapping[str, Any] = field(default_factory=dict)
+    path_accel: FloatArray | None = None
+    path_climb: FloatArray | None = None
 
     def __post_init__(self) -> None:
         u = np.array(self.u_ilc, dtype=np.float64)
@@ -68,6 +73,17 @@ class Feedforward:
             s.setflags(write=False)
             object.__setattr__(self, "S", s)
         json.dumps(self.meta, allow_nan=False)  # refuse what the file could not hold
+        if (self.path_accel is None) != (self.path_climb is None):
+            raise ValueError("path_accel: path_accel and path_climb come together")
+        for key, shape in (("path_accel", (u.shape[0], 2)), ("path_climb", (u.shape[0],))):
+            a = getattr(self, key)
+            if a is None:
+                continue
+            a = np.array(a, dtype=np.float64)
+            if a.shape != shape or not np.all(np.isfinite(a)):
+                raise ValueError(f"{key}: must be {shape} and finite, got {a.shape}")
+            a.setflags(write=False)
+            object.__setattr__(self, key, a)
 
     @property
     def n(self) -> int:
@@ -96,6 +112,9 @@ class Feedforward:
         }
         if self.S is not None:
             arrays["S"] = self.S
+        if self.path_accel is not None:
+            arrays["path_accel"] = self.path_accel
+            arrays["path_climb"] = self.path_climb
         return npz_bytes(arrays)
 
     @classmethod
@@ -141,6 +160,8 @@ def _from_arrays(z: Mapping[str, NDArray[Any]], name: str) -> Feedforward:
         "source_log": text("source_log"),
         "S": s,
         "meta": meta,
+        "path_accel": get("path_accel", "f", 2) if "path_accel" in z else None,
+        "path_climb": get("path_climb", "f", 1) if "path_climb" in z else None,
     }
     try:
         ff = Feedforward(**fields)

@@ -47,7 +47,7 @@ from solo_ilc.log import names
 from solo_ilc.log.feedforward import Feedforward
 from solo_ilc.log.learning_record import learner_from_mapping
 from solo_ilc.log.npz import npz_arrays
-from solo_ilc.log.schemas import SAMPLE_FIELDS
+from solo_ilc.log.schemas import PATH_FIELDS, SAMPLE_FIELDS
 from solo_ilc.mission.mission_reference import StartState, reference_digest
 
 FloatArray = NDArray[np.float64]
@@ -104,6 +104,22 @@ class Samples:
 
 
 @dataclass(frozen=True)
+class PathTrack:
+    """The /ilc/path channel: each position sample of the pass (m of them)."""
+
+    log_time: FloatArray
+    k: FloatArray  # place on the pass grid, a fraction
+    time_boot_ms: IntArray
+    position: FloatArray  # (m, 3) NED, m
+    velocity: FloatArray  # (m, 3) NED, m/s
+    planned: FloatArray  # (m, 3)
+    error_m: FloatArray
+
+    def __len__(self) -> int:
+        return int(self.k.shape[0])
+
+
+@dataclass(frozen=True)
 class Event:
     log_time: float
     kind: str
@@ -147,6 +163,7 @@ class IterationLog:
     events: tuple[Event, ...] = field(repr=False)
     mavlink: tuple[MavlinkRecord, ...] = field(repr=False)
     raw: tuple[RawFrame, ...] = field(repr=False)
+    path_track: PathTrack | None = field(default=None, repr=False)  # None: no such channel
 
     def meta(self, name: str) -> dict[str, Any]:
         if name not in self.metadata:
@@ -213,6 +230,18 @@ class IterationLog:
         valid = np.zeros(n, dtype=np.bool_)
         x1[k], x2[k], valid[k] = self.samples.x1, self.samples.x2, True
         return x1, x2, valid
+
+    def planned_path(self) -> tuple[FloatArray, FloatArray] | None:
+        """(position (n, 3), acceleration (n + 2, 3)) the pass planned, from the reference
+        attachment; None for a mission without a path (or a log from before paths)."""
+        try:
+            z = npz_arrays(self.attachment(names.ATTACH_REFERENCE))
+        except ValueError as exc:
+            where = f"{self.path} [{names.ATTACH_REFERENCE}]"
+            raise CorruptLogError(where, "", f"unreadable reference: {exc}") from exc
+        if "position" not in z or "acceleration" not in z:
+            return None
+        return np.asarray(z["position"], np.float64), np.asarray(z["acceleration"], np.float64)
 
     def learner(self) -> IlsmcLearner:
         """The learner of this pass (its u_ilc_j, gains, model and options), so that
@@ -405,6 +434,8 @@ class _Walk:
         }
         samples = self._samples(self.messages.get(by_topic.get(names.TOPIC_SAMPLE, -1), []))
         events = self._events(self.messages.get(by_topic.get(names.TOPIC_EVENT, -1), []))
+        path_id = by_topic.get(names.TOPIC_PATH)
+        track = None if path_id is None else self._path(self.messages.get(path_id, []))
         mav: list[MavlinkRecord] = []
         raw: list[tuple[int, RawFrame]] = []
         for cid, ch in self.channels.items():
@@ -434,6 +465,7 @@ class _Walk:
             events=events,
             mavlink=tuple(mav),
             raw=tuple(r for _, r in raw),
+            path_track=track,
         )
 
     def _decoded(self, msgs: list[tuple[int, bytes, int]], topic: str) -> list[tuple[int, Any]]:
@@ -460,10 +492,22 @@ class _Walk:
             ) from exc
 
     def _samples(self, msgs: list[tuple[int, bytes, int]]) -> Samples:
-        docs = self._decoded(msgs, names.TOPIC_SAMPLE)
+        return Samples(**self._columns(msgs, names.TOPIC_SAMPLE, SAMPLE_FIELDS, "sample"))
+
+    def _path(self, msgs: list[tuple[int, bytes, int]]) -> PathTrack:
+        return PathTrack(**self._columns(msgs, names.TOPIC_PATH, PATH_FIELDS, "path sample"))
+
+    def _columns(
+        self,
+        msgs: list[tuple[int, bytes, int]],
+        topic: str,
+        fields: dict[str, tuple[str, dict[str, Any]]],
+        what: str,
+    ) -> dict[str, Any]:
+        docs = self._decoded(msgs, topic)
         cols: dict[str, Any] = {"log_time": np.array([t / 1e9 for t, _ in docs], dtype=np.float64)}
         try:
-            for name, (kind, _) in SAMPLE_FIELDS.items():
+            for name, (kind, _) in fields.items():
                 values = [d[name] for _, d in docs]
                 if kind == "vec":
                     nan3 = [np.nan] * 3
@@ -477,8 +521,8 @@ class _Walk:
                     cols[name] = np.array(values, dtype=np.float64)
         except (KeyError, TypeError, ValueError) as exc:
             at = msgs[0][2] if msgs else 0
-            raise self.corrupt(at, f"{names.TOPIC_SAMPLE}: malformed sample ({exc!r})") from exc
-        return Samples(**cols)
+            raise self.corrupt(at, f"{topic}: malformed {what} ({exc!r})") from exc
+        return cols
 
 
 def parse_raw_frames(frames: tuple[RawFrame, ...] | list[RawFrame]) -> list[Any]:

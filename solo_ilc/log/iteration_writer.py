@@ -40,7 +40,13 @@ from solo_ilc.log.feedforward import Feedforward, check_fits
 from solo_ilc.log.json_records import dumps, mavlink_json
 from solo_ilc.log.learning_record import learning_mapping
 from solo_ilc.log.npz import npz_bytes
-from solo_ilc.log.schemas import event_schema, mavlink_schema, raw_schema, sample_schema
+from solo_ilc.log.schemas import (
+    event_schema,
+    mavlink_schema,
+    path_schema,
+    raw_schema,
+    sample_schema,
+)
 from solo_ilc.mission.mission_reference import MissionReference
 
 Vec3 = tuple[float, float, float]
@@ -81,9 +87,12 @@ def reference_npz(mission: MissionReference) -> bytes:
         "start": np.array([s.north, s.east, s.altitude, s.yaw]),
         "yaw_relative": np.array(s.yaw_relative),
         "digest": np.array(mission.digest),
+        "run_digest": np.array(mission.run_digest),
     }
     if mission.position is not None:
         arrays["position"] = mission.position
+    if mission.acceleration is not None:
+        arrays["acceleration"] = mission.acceleration
     return npz_bytes(arrays)
 
 
@@ -95,6 +104,7 @@ def _mission_metadata(m: MissionReference) -> dict[str, Any]:
         "source": m.source,
         "source_sha256": m.source_sha256,
         "reference_sha256": m.digest,
+        "run_reference_sha256": m.run_digest,
         "dt": m.dt,
         "n": m.n,
         "duration": m.duration,
@@ -121,7 +131,7 @@ class IterationLogWriter:
         self, path: str | Path, header: PassHeader, now: float, *, flush_interval: float = 1.0
     ) -> None:
         mission, learner, ff = header.mission, header.learner, header.feedforward
-        check_fits(ff, "feedforward", mission.reference, mission.digest)
+        check_fits(ff, "feedforward", mission.reference, mission.run_digest)
         if not np.array_equal(ff.u_ilc, learner.u_ilc):
             raise ValueError("the feedforward logged must be the u_ilc the learner flies")
         if not np.array_equal(learner.reference.x1d, mission.reference.x1d):
@@ -154,6 +164,13 @@ class IterationLogWriter:
             )
             self._event_ch = self._channel(
                 names.TOPIC_EVENT, "json", names.SCHEMA_EVENT, "jsonschema", event_schema()
+            )
+            self._path_ch = (
+                None
+                if mission.position is None
+                else self._channel(
+                    names.TOPIC_PATH, "json", names.SCHEMA_PATH, "jsonschema", path_schema()
+                )
             )
             raw_schema_id = self._mcap.register_schema(
                 names.SCHEMA_RAW, names.RAW_ENCODING, raw_schema()
@@ -253,6 +270,31 @@ class IterationLogWriter:
         self._samples += 1
         self._first_k = k if self._first_k is None else self._first_k
         self._last_k = k
+
+    def path_sample(
+        self,
+        k: float,
+        position: Vec3,
+        velocity: Vec3,
+        planned: Vec3,
+        *,
+        time_boot_ms: int,
+        now: float,
+    ) -> None:
+        """A position sample of a waypoint pass beside the plan at its time (``k`` on the
+        pass grid, a fraction)."""
+        if self._path_ch is None:
+            raise ValueError(f"{self.path}: the mission has no planned path to log against")
+        error = float(np.hypot(planned[0] - position[0], planned[1] - position[1]))
+        rec = {
+            "k": k,
+            "time_boot_ms": time_boot_ms,
+            "position": position,
+            "velocity": velocity,
+            "planned": planned,
+            "error_m": error,
+        }
+        self._write(self._path_ch, dumps(rec), now)
 
     def mavlink(self, direction: names.Direction, msg: Any, now: float) -> None:
         """A pymavlink message received ("in") or sent ("out"): decoded on

@@ -12,8 +12,10 @@ PROFILE = ""  # no MCAP profile (ros1/ros2 do not apply)
 
 TOPIC_SAMPLE = "/ilc/sample"
 TOPIC_EVENT = "/ilc/event"
+TOPIC_PATH = "/ilc/path"  # waypoint missions: planned and flown position per position sample
 SCHEMA_SAMPLE = "solo_ilc.ControllerSample"
 SCHEMA_EVENT = "solo_ilc.Event"
+SCHEMA_PATH = "solo_ilc.PathSample"
 SCHEMA_RAW = "mavlink.frame"
 RAW_ENCODING = "mavlink"  # message encoding of the raw-frame channels
 

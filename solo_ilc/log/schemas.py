@@ -45,6 +45,22 @@ SAMPLE_FIELDS: dict[str, tuple[str, dict[str, Any]]] = {
 }
 
 
+PATH_FIELDS: dict[str, tuple[str, dict[str, Any]]] = {
+    "k": (
+        "float",
+        {
+            "type": "number",
+            "description": "place on the pass grid, (time_boot_ms - t0) / dt: a fraction",
+        },
+    ),
+    "time_boot_ms": ("int", {"type": "integer", "description": "vehicle time of the sample"}),
+    "position": ("vec", _vec("flown position, LOCAL_POSITION_NED north, east, down, m")),
+    "velocity": ("vec", _vec("flown velocity, north, east, down, m/s")),
+    "planned": ("vec", _vec("planned position at this time, north, east, down, m")),
+    "error_m": ("float", {"type": "number", "description": "horizontal distance from plan, m"}),
+}
+
+
 def _object(title: str, props: dict[str, Any], required: list[str]) -> bytes:
     doc = {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
@@ -59,6 +75,11 @@ def _object(title: str, props: dict[str, Any], required: list[str]) -> bytes:
 def sample_schema() -> bytes:
     props = {name: schema for name, (_, schema) in SAMPLE_FIELDS.items()}
     return _object("solo-ilc controller sample", props, list(SAMPLE_FIELDS))
+
+
+def path_schema() -> bytes:
+    props = {name: schema for name, (_, schema) in PATH_FIELDS.items()}
+    return _object("solo-ilc path sample", props, list(PATH_FIELDS))
 
 
 def event_schema() -> bytes:

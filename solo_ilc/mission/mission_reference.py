@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from solo_ilc.control.reference import Reference
+from solo_ilc.mission.flatness import roll_pitch_from_acceleration
 
 FloatArray = NDArray[np.float64]
 MissionKind = Literal["waypoints", "attitude-profile"]
@@ -59,7 +60,11 @@ class MissionReference:
     """A compiled mission: ``reference`` is the core's x_d (radians, t = k dt, n + 2 samples);
     ``climb_rate`` is the vertical demand per sample (m/s, up positive, n samples) that the
     pass runner turns into the thrust field; ``position`` is the planned path (n, 3) in metres
-    north/east/down from home, or None for attitude profiles."""
+    north/east/down from home, or None for attitude profiles; ``acceleration`` the planned
+    acceleration (n + 2, 3) x1d is the flatness of (``with_path`` re-derives it).
+
+    ``run_sha256``: the digest of the mission as compiled, when this is that mission with
+    a learned path correction (``with_path``); ``digest`` is always what this pass flies."""
 
     name: str
     kind: MissionKind
@@ -73,6 +78,9 @@ class MissionReference:
     takeoff_altitude: float
     home: GeoPoint | None = None
     position: FloatArray | None = dataclasses.field(default=None, repr=False)
+    acceleration: FloatArray | None = dataclasses.field(default=None, repr=False)
+    gravity: float = 9.81
+    run_sha256: str | None = None
 
     def __post_init__(self) -> None:
         n = self.reference.n
@@ -87,6 +95,12 @@ class MissionReference:
                 raise ValueError(f"position must be ({n}, 3) and finite, got {pos.shape}")
             pos.setflags(write=False)
             object.__setattr__(self, "position", pos)
+        if self.acceleration is not None:
+            acc = np.array(self.acceleration, dtype=np.float64)
+            if acc.shape != (n + 2, 3) or not np.all(np.isfinite(acc)):
+                raise ValueError(f"acceleration must be ({n + 2}, 3) and finite, got {acc.shape}")
+            acc.setflags(write=False)
+            object.__setattr__(self, "acceleration", acc)
 
     @property
     def dt(self) -> float:
@@ -105,6 +119,45 @@ class MissionReference:
         """sha256 of what a pass flies (dt, x_d, climb profile, start state): the feedforward
         learned on one reference is refused on another."""
         return reference_digest(self.reference, self.climb_rate, self.start)
+
+    @property
+    def run_digest(self) -> str:
+        """The digest of the mission the run flies, before any learned path correction:
+        what the feedforward store and the run directory are keyed on."""
+        return self.digest if self.run_sha256 is None else self.run_sha256
+
+    @property
+    def planned_velocity(self) -> FloatArray | None:
+        """(n, 3) NED m/s along ``position``: the central difference, at rest at both ends
+        (the plan's own, as ``waypoints`` differentiates it)."""
+        return None if self.position is None else planned_velocity(self.position, self.dt)
+
+    def with_path(self, accel: FloatArray, climb: FloatArray) -> MissionReference:
+        """This mission with ``accel`` (n, 2) m/s^2 north, east added to the planned
+        acceleration and ``climb`` (n,) m/s to the climb rate: roll and pitch re-derived by
+        flatness, heading, position plan and start state unchanged. Zero corrections give
+        this very mission."""
+        if self.acceleration is None:
+            raise ValueError(f"{self.name}: no planned acceleration to correct (not a path)")
+        n = self.n
+        accel = np.asarray(accel, dtype=np.float64)
+        climb = np.asarray(climb, dtype=np.float64)
+        if accel.shape != (n, 2) or climb.shape != (n,):
+            raise ValueError(f"corrections must be ({n}, 2) and ({n},), got {accel.shape}")
+        if not (np.any(accel) or np.any(climb)):
+            return self
+        acc = np.array(self.acceleration)
+        acc[:n, :2] += accel
+        acc[n:, :2] += accel[-1]  # held past the end: the law's x2d(n) must not see a step
+        yaw = self.reference.x1d[:, 2]
+        roll, pitch = roll_pitch_from_acceleration(acc, yaw, self.gravity)
+        x1d = np.column_stack([roll, pitch, yaw])
+        return dataclasses.replace(
+            self,
+            reference=Reference(dt=self.dt, x1d=x1d),
+            climb_rate=self.climb_rate + climb,
+            run_sha256=self.run_digest,
+        )
 
     def phase_at(self, t: float) -> Phase | None:
         for p in self.phases:
@@ -127,6 +180,13 @@ class MissionReference:
             reference=Reference(dt=self.dt, x1d=x1d),
             start=dataclasses.replace(self.start, yaw=self.start.yaw + yaw0, yaw_relative=False),
         )
+
+
+def planned_velocity(position: FloatArray, dt: float) -> FloatArray:
+    """Velocity (n, 3) along a planned ``position`` (n, 3): the central difference, at rest
+    at both ends, as ``waypoints`` differentiates the plan."""
+    padded = np.concatenate([position[:1], position, position[-1:]])
+    return np.asarray((padded[2:] - padded[:-2]) / (2.0 * dt), dtype=np.float64)
 
 
 def reference_digest(reference: Reference, climb_rate: FloatArray, start: StartState) -> str:

@@ -89,7 +89,7 @@ def compile_waypoints(
     factor = 1.0
     for _ in range(REPLANS):
         pieces = _plan(path, route, dt, options, budget, factor)
-        x1d, pos, vel = _attitude(path, route, pieces, dt, options.gravity)
+        x1d, pos, vel, acc = _attitude(path, route, pieces, dt, options.gravity)
         lean = np.degrees(np.max(np.hypot(x1d[:, 0], x1d[:, 1])))
         if lean <= options.lean_fraction * limits.lean_max:
             break
@@ -110,6 +110,8 @@ def compile_waypoints(
         takeoff_altitude=route.takeoff_altitude,
         home=route.home,
         position=pos[:n],
+        acceleration=acc,
+        gravity=options.gravity,
     )
 
 
@@ -188,8 +190,8 @@ def _segment(
 
 def _attitude(
     path: str | Path, route: Route, pieces: list[_Piece], dt: float, g: float
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(x1d, position, velocity) for the whole pass from the planned pieces."""
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """(x1d, position, velocity, acceleration) for the whole pass from the planned pieces."""
     pos = np.concatenate([p.position for p in pieces])
     padded = np.concatenate([pos[:1], pos, pos[-1:]])  # at rest at both ends
     vel = (padded[2:] - padded[:-2]) / (2.0 * dt)
@@ -200,7 +202,7 @@ def _attitude(
         roll, pitch = roll_pitch_from_acceleration(acc, yaw, g)
     except ValueError as exc:
         raise MissionError(path, "", str(exc)) from None
-    return np.column_stack([roll, pitch, yaw]), pos, vel
+    return np.column_stack([roll, pitch, yaw]), pos, vel, acc
 
 
 def _headings(pieces: list[_Piece]) -> FloatArray:

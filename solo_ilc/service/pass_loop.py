@@ -10,7 +10,8 @@ records the sample (logging costs up to milliseconds when a chunk is flushed).
 
 A stream ends at its last sample (completed) or at the first safety trip (aborted): a
 refused or non-finite target, the mode changed by someone else (a pilot taking over, a
-second ground station), disarming, a reboot, the ATTITUDE stream too thin (at most half
+second ground station), disarming, a reboot, the aircraft off its planned path or too low
+(``path_watch``, on each LOCAL_POSITION_NED), the ATTITUDE stream too thin (at most half
 the samples of the last ``THIN_WINDOW_S`` arrived: a slower stream, e.g. another GCS's rate
 request, or a link too lossy to learn on), no ATTITUDE for ``link_loss_s`` (the watchdog, on
 vehicle time, so it fires while the link is silent) or none answered for that long (the
@@ -38,6 +39,7 @@ from solo_ilc.link.events import (
     ArmedChanged,
     Event,
     LinkWarning,
+    LocalPositionReceived,
     ModeChanged,
     VehicleLost,
     VehicleRebooted,
@@ -46,6 +48,7 @@ from solo_ilc.link.telemetry import AttitudeSample
 from solo_ilc.link.vehicle import Vehicle
 from solo_ilc.log import IterationLogWriter
 from solo_ilc.mission import MissionReference
+from solo_ilc.service.path_watch import PathWatch
 from solo_ilc.service.thrust import Thrust
 
 FloatArray = NDArray[np.float64]
@@ -61,6 +64,7 @@ EndKind = Literal[
     "refused",
     "nonfinite",
     "interrupted",
+    "strayed",
     "error",
 ]
 # The stream is judged on the pass's own grid, not on the link's arrival count (which
@@ -359,6 +363,8 @@ class PassFlight(GuardedStream):
         mode: int,
         progress: Callable[[int, int, float], None] | None = None,
         hook: SampleHook | None = None,
+        max_path_error_m: float = math.inf,
+        min_altitude_m: float = 0.0,
     ) -> None:
         super().__init__(vehicle, mode=mode, n=mission.n, dt=mission.dt)
         self.law = law
@@ -367,6 +373,17 @@ class PassFlight(GuardedStream):
         self.writer = writer
         self.progress = progress
         self.hook = hook
+        self.watch = PathWatch(
+            mission.position, mission.dt, writer, max_error_m=max_path_error_m,
+            min_altitude_m=min_altitude_m, stop=lambda why: self.stop("strayed", why),
+        )  # fmt: skip
+
+    def on_event(self, ev: Event) -> None:
+        if isinstance(ev, LocalPositionReceived):
+            if self.end is None and self.t0_ms is not None:
+                self.watch.on_position(ev.sample, self.t0_ms)
+            return
+        super().on_event(ev)
 
     def _answer(self, k: int, s: AttitudeSample) -> None:
         v = self.v

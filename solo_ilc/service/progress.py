@@ -24,6 +24,7 @@ class TableRow:
     itae: dict[str, float]
     rms: dict[str, float]
     max_abs: dict[str, float]
+    path: dict[str, float] | None = None  # PathErrors.as_mapping(); None: no planned path
 
 
 class ProgressBar:
@@ -62,15 +63,21 @@ def _f(x: float) -> str:
     return f"{x:10.4g}" if math.isfinite(x) else f"{'-':>10}"
 
 
-def header() -> str:
+PATH_COLS = ("rms_m", "max_m", "end_m")
+
+
+def header(path: bool = False) -> str:
     cols = "".join(f"{a:>10}" for a in AXES)
-    return (
+    line = (
         f"{'pass':>4}  {'outcome':<9}  ITAE deg s^2{cols}  |  RMS deg{cols}  |  max deg{cols}"
         f"  | first/this"
     )
+    if path:
+        line += "  |  path m" + "".join(f"{c[:-2]:>10}" for c in PATH_COLS)
+    return line
 
 
-def row(r: TableRow, first: TableRow | None) -> str:
+def row(r: TableRow, first: TableRow | None, path: bool = False) -> str:
     itae = "".join(_f(r.itae.get(a, math.nan)) for a in AXES)
     rms = "".join(_f(r.rms.get(a, math.nan)) for a in AXES)
     mx = "".join(_f(r.max_abs.get(a, math.nan)) for a in AXES)
@@ -78,15 +85,19 @@ def row(r: TableRow, first: TableRow | None) -> str:
     if first is not None:
         this, base = sum(r.itae.values()), sum(first.itae.values())
         ratio = base / this if this > 0 else math.nan
-    return (
+    line = (
         f"{r.iteration:>4}  {r.outcome:<9}  {'':12}{itae}  |  {'':7}{rms}  |  {'':7}{mx}"
         f"  | {_f(ratio)}"
     )
+    if path:
+        p = r.path or {}
+        line += f"  |  {'':6}" + "".join(_f(p.get(c, math.nan)) for c in PATH_COLS)
+    return line
 
 
-def table(rows: Sequence[TableRow]) -> str:
+def table(rows: Sequence[TableRow], path: bool = False) -> str:
     first = next((r for r in rows if r.outcome == "completed"), None)
-    return "\n".join([header(), *(row(r, first) for r in rows)])
+    return "\n".join([header(path), *(row(r, first, path) for r in rows)])
 
 
 def stderr_is_terminal() -> bool:

@@ -25,7 +25,7 @@ from solo_ilc.log.atomic import atomic_write
 MANIFEST = "run.json"
 FORMAT = "solo-ilc run v1"
 # The config sections a feedforward depends on (the rest may change between sessions).
-LEARNING_SECTIONS = ("vehicle", "inner_loop", "controller", "arducopter")
+LEARNING_SECTIONS = ("vehicle", "inner_loop", "controller", "arducopter", "path")
 
 
 class RunDirError(ConfigError):

@@ -27,6 +27,8 @@ class PassReport:
     learned: str | None = None  # the file learned from this pass, if any
     reset_s: float | None = None
     latency_ms: dict[str, float] | None = None  # p50, p99, jitter_p99 (PassData.timing_ms)
+    # rms_m, max_m, end_m, vertical_rms_m against the planned path; None without one
+    path: dict[str, float] | None = None
 
     def as_json(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)

@@ -51,7 +51,13 @@ from solo_ilc.log import (
     save_feedforward,
 )
 from solo_ilc.log.learning_record import model_from_mapping
-from solo_ilc.mission import MissionLimits, MissionReference, load_mission, validate_reference
+from solo_ilc.mission import (
+    MissionLimits,
+    MissionReference,
+    ReferenceLimitError,
+    load_mission,
+    validate_reference,
+)
 from solo_ilc.service import identification, run_dir
 from solo_ilc.service.aftermath import Aftermath, RunStoppedError, hold_here
 from solo_ilc.service.inner_loop import (
@@ -63,6 +69,9 @@ from solo_ilc.service.inner_loop import (
     rates_for,
 )
 from solo_ilc.service.learning_step import (
+    PathLearning,
+    PathRefusedError,
+    attitude_lag,
     first_pass_itae,
     learn_from_log,
     pass_errors_deg,
@@ -236,6 +245,7 @@ class Run:
         self.last_errors: tuple[int, np.ndarray[Any, Any]] | None = None
         self.pass_mode = mode_number(cfg.fly.pass_mode)
         self.baseline: tuple[int, float] | None = None  # (pass, total ITAE) learning began at
+        self.path: PathLearning | None = None  # a waypoint run that learns its path
 
     @property
     def v(self) -> Vehicle:
@@ -326,8 +336,13 @@ class Run:
             self._learner = make_learner(
                 choice.kind, model, cfg, self.mission, facts.target_limits.lean_limit
             )
+            if cfg.fly.learn_path and self.mission.acceleration is not None:
+                c = controller_for(choice.kind, cfg).c
+                self.path = PathLearning(cfg.path, attitude_lag(model, c), cfg.vehicle.gravity)
             ff = self._open_store(model, controller_digest(self.learner))
-            self.console.say(header())
+            if self.path is not None:
+                self.path.restore(ff.meta, self.mission.dt)
+            self.console.say(header(self.mission.position is not None))
             await self._passes(ff)
         finally:  # whatever ended the run, an armed vehicle is handed to its safe mode
             await self._hand_over()
@@ -463,9 +478,18 @@ class Run:
             if learn:
                 # Off the event loop: the link keeps answering (holding position) meanwhile,
                 # so its vehicle clock, heartbeat watch and rate checks see no stall.
-                ff = await asyncio.to_thread(
-                    learn_from_log, Path(report.log), data, {"yaw0": self.yaw0}
-                )
+                first_fit = self.path is not None and self.path.drag is None
+                try:
+                    ff = await asyncio.to_thread(
+                        learn_from_log, Path(report.log), data, {"yaw0": self.yaw0}, self.path
+                    )
+                except PathRefusedError as exc:
+                    raise RunStoppedError(str(exc), 3) from exc
+                if first_fit and self.path is not None and self.path.drag is not None:
+                    assert self.path.margin is not None
+                    self.console.say(
+                        f"path: {self.path.drag.summary()}; {self.path.margin.message}"
+                    )
                 path = save_feedforward(self.rdir, ff)
                 report.learned = str(path)
                 attempt = 0
@@ -521,6 +545,8 @@ class Run:
         cannot go on (None: it can)."""
         v, cfg, learner = self.v, self.cfg, self.learner
         assert self.recorder is not None and self.facts is not None
+        mission = self._pass_mission(ff)
+        learner.reference = mission.reference
         learner.u_ilc = np.array(ff.u_ilc)
         learner.iteration = j
         path = log_path(self.rdir, j)
@@ -533,7 +559,7 @@ class Run:
         header_ = PassHeader(
             run=self.rdir.name,
             iteration=j,
-            mission=self.mission,
+            mission=mission,
             learner=learner,
             feedforward=ff,
             config=to_mapping(cfg),
@@ -567,9 +593,11 @@ class Run:
                 bar = ProgressBar(sys.stderr, f"pass {j:>3}", enabled=self.console.progress)
                 hook = self.hooks.on_sample
                 flight = PassFlight(
-                    v, law, self.mission, j, self._thrust(), writer, mode=self.pass_mode,
+                    v, law, mission, j, self._thrust(mission), writer, mode=self.pass_mode,
                     progress=bar.update,
                     hook=None if hook is None else (lambda k, s: hook(j, k, s)),
+                    max_path_error_m=cfg.safety.max_path_error_m,
+                    min_altitude_m=cfg.safety.min_altitude_m,
                 )  # fmt: skip
                 writer.event("pass_start", f"pass {j} (attempt {attempt})", self._now())
                 try:
@@ -582,9 +610,12 @@ class Run:
             self.recorder.close()
             writer.close()
         data = flight.data if flight is not None else None
-        report = self._pass_report(j, attempt, end, path, ff, data, reset_s)
+        report = self._pass_report(mission, j, attempt, end, path, ff, data, reset_s)
+        if flight is not None:
+            errors = flight.watch.errors(None if end.outcome == "completed" else end.k)
+            report.path = None if errors is None else errors.as_mapping()
         if data is not None and end.outcome == "completed":
-            errs = pass_errors_deg(self.mission, data)
+            errs = pass_errors_deg(mission, data)
             if self.first_errors is None:
                 self.first_errors = (j, errs)
             self.last_errors = (j, errs)
@@ -592,9 +623,26 @@ class Run:
             decision = RunStoppedError(f"pass {j}: the log is incomplete ({self.recorder.error})")
         return report, end, data or PassData.empty(self.mission.n), decision
 
-    def _thrust(self) -> Thrust:
+    def _pass_mission(self, ff: Feedforward) -> MissionReference:
+        """The mission pass ``ff.iteration`` flies: the run's, with the path correction
+        learned so far; a correction that would take the reference past the vehicle's
+        limits ends the run (exit 3) before anything flies."""
+        if self.path is None or ff.path_accel is None or ff.path_climb is None:
+            return self.mission
+        m = self.mission.with_path(ff.path_accel, ff.path_climb)
         assert self.facts is not None
-        m = self.mission
+        try:
+            validate_reference(m, self.facts.mission_limits)
+        except ReferenceLimitError as exc:
+            raise RunStoppedError(
+                f"pass {ff.iteration}: the learned path correction takes the reference past "
+                f"the vehicle's limits: {exc}; lower path.accel_limit or path.lambda",
+                3,
+            ) from exc
+        return m
+
+    def _thrust(self, m: MissionReference) -> Thrust:
+        assert self.facts is not None
         if self.facts.target_limits.thrust_is_collective:
 
             def altitude() -> tuple[float, float]:
@@ -660,6 +708,7 @@ class Run:
 
     def _pass_report(
         self,
+        mission: MissionReference,
         j: int,
         attempt: int,
         end: PassEnd,
@@ -668,7 +717,7 @@ class Run:
         data: Any,
         reset_s: float | None,
     ) -> PassReport:
-        m = None if data is None or data.samples == 0 else pass_metrics(self.mission, data)
+        m = None if data is None or data.samples == 0 else pass_metrics(mission, data)
         samples = 0 if data is None else data.samples
         if end.outcome == "completed":  # a lost tail is missing too
             span = self.mission.n
@@ -693,10 +742,12 @@ class Run:
 
     def _show(self, r: PassReport) -> None:
         nan3 = dict.fromkeys(("roll", "pitch", "yaw"), math.nan)
-        tr = TableRow(r.iteration, r.outcome, r.itae or nan3, r.rms or nan3, r.max_abs or nan3)
+        tr = TableRow(
+            r.iteration, r.outcome, r.itae or nan3, r.rms or nan3, r.max_abs or nan3, r.path
+        )
         self.rows.append(tr)
         first = next((x for x in self.rows if x.outcome == "completed"), None)
-        self.console.say(row(tr, first))
+        self.console.say(row(tr, first, self.mission.position is not None))
         if r.outcome != "completed":
             self.console.say(f"      {r.kind}: {r.reason}")
 

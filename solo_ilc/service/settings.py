@@ -40,6 +40,18 @@ class SafetyConfig:
         default="LOITER",
         metadata=spec(doc="mode the service commands when it ends a pass itself"),
     )
+    max_path_error_m: float = field(
+        default=20.0,
+        metadata=spec(
+            gt=0,
+            doc="m: a waypoint pass that strays this far (horizontally) from its planned "
+            "position ends at once; the shipped missions' unlearned first pass stays within",
+        ),
+    )
+    min_altitude_m: float = field(
+        default=1.5,
+        metadata=spec(ge=0, doc="m above home: a pass that sinks below this ends at once"),
+    )
     hands_off_modes: tuple[str, ...] = field(
         default=(
             "STABILIZE",
@@ -124,6 +136,13 @@ class FlyConfig:
     )
     learn_aborted: bool = field(
         default=False, metadata=spec(doc="learn from aborted passes too (their flown part)")
+    )
+    learn_path: bool = field(
+        default=True,
+        metadata=spec(
+            doc="a waypoint mission learns its flown path too (path:); false: attitude only, "
+            "the paper's protocol"
+        ),
     )
 
 
