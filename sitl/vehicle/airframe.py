@@ -3,8 +3,8 @@
 Attitude: solo_ilc.control.plant.AttitudePlant, eqs. (46)-(52), with the simulated (true)
 inertia, its gyroscopic torque and the disturbance input. Translation: collective thrust
 along the body -z axis (ZYX Euler, as ArduPilot), gravity, linear drag on the airspeed
-(the velocity relative to the wind), in a north-east-down frame about the EKF origin. The ground holds the vehicle level and still until the
-thrust lifts it.
+(the velocity relative to the wind), in a north-east-down frame about the EKF origin. The
+ground holds the vehicle level and still until the thrust lifts it.
 """
 
 from __future__ import annotations
