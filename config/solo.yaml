@@ -104,3 +104,18 @@ arducopter:                   # learning over ArduCopter's own loop: overrides o
   excitation_lean_deg: 4.0    # the identification multisine flown before the first pass
   excitation_yaw_deg: 2.0
   excitation_s: 20.0
+
+path:                         # learning a waypoint mission's flown path (fly.learn_path)
+  # Between passes, a correction to the planned acceleration (roll and pitch re-derived by
+  # flatness) and to the climb rate, from the flown velocity against the plan: the model
+  # inverse of a point mass with drag, the drag identified from the first pass. Checked
+  # before the second pass: |Q (1 - lambda G D/D_hat)| < 1 over the identified attitude
+  # loop and the drag's uncertainty (0.64 on the simulator). figure-eight, still air:
+  # path RMS 6.00 -> 0.032 m in 8 updates (circle-climb 10.07 -> 0.047 m).
+  lambda: 0.5
+  qfilter_hz: 0.5             # zero-phase Q on the correction
+  climb_lambda: 0.5
+  accel_limit: 2.5            # m/s^2: the largest horizontal correction (about 14 deg of lean)
+  climb_limit: 1.0            # m/s
+  drag_uncertainty: 0.5       # the margin holds for a drag half or 1.5 times the identified
+  min_speed: 0.5              # m/s: a pass slower than this cannot show drag (refused)

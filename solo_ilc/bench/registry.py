@@ -21,6 +21,7 @@ SECTION_MODULES: list[str] = [
     "sitl.bench",
     "solo_ilc.replay.bench",
     "solo_ilc.service.bench",
+    "solo_ilc.service.path_bench",
 ]
 
 

@@ -24,9 +24,13 @@ Vertically, ArduCopter's GUIDED attitude target carries a climb-rate demand that
 velocity loop tracks: climb_corr_{j+1} = Q[climb_corr_j + lambda_z e_vz] (up positive),
 which contracts for any lambda_z in (0, 1] through a first-order climb loop.
 
-A pass's first and last samples learn through Gustafsson's ends of Q and a raised-cosine
-fade of the step (``learning.edge_taper``): the vehicle starts and ends each pass settled,
-and the non-repeating residue of the reset is not something a feedforward can learn.
+Q treats a pass's ends with Gustafsson's initial conditions, and the step is not faded
+there (as the attitude update's is): the inverse of a double integrator has no position
+term, so what is not learned at the start is a position offset no later sample can take
+back. In a steady 0.5 m/s wind, a 0.8 s fade left a 0.37 m floor on the toy of
+tests/control (pass 4 onwards) where none leaves 0.06 m; a settled start in wind already
+leans into it, which is what the learned start asks for. The EKF's velocity is smooth, so
+the ends do not carry the blue noise that made the attitude update fade its step.
 """
 
 from __future__ import annotations
@@ -38,7 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from solo_ilc.configio import spec
-from solo_ilc.control.learning import TAPER_PERIODS, edge_taper, zero_phase_lowpass
+from solo_ilc.control.learning import zero_phase_lowpass
 from solo_ilc.control.margin import frequency_grid, qfilter_gain
 
 FloatArray = NDArray[np.float64]
@@ -226,11 +230,10 @@ def next_path_correction(
     if np.count_nonzero(ok) < 2:
         raise ValueError("fewer than two velocity samples in the pass")
     e_v = _fill(planned_velocity - velocity, ok)
-    taper = edge_taper(n, round(TAPER_PERIODS / (cfg.qfilter_hz * dt)))[:, None]
     smooth = zero_phase_lowpass(e_v, cfg.qfilter_hz, dt, edges="gustafsson")
     step_h = np.gradient(smooth[:, :2], dt, axis=0) + drag * smooth[:, :2]
-    accel = corr.accel + cfg.lam * taper * step_h
-    climb = corr.climb + cfg.climb_lambda * taper[:, 0] * (-e_v[:, 2])
+    accel = corr.accel + cfg.lam * step_h
+    climb = corr.climb + cfg.climb_lambda * (-e_v[:, 2])
     accel = zero_phase_lowpass(accel, cfg.qfilter_hz, dt, edges="gustafsson")
     climb = zero_phase_lowpass(climb[:, None], cfg.qfilter_hz, dt, edges="gustafsson")[:, 0]
     # limit the length of the horizontal vector, not each axis: the lean is what is bounded

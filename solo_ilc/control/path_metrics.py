@@ -15,6 +15,9 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+# Two position samples further apart than this (in pass samples) leave a gap between them
+# rather than a straight line: at 10 Hz and dt 0.01 s, three samples lost in a row.
+MAX_GAP_SAMPLES = 40
 
 
 @dataclass(frozen=True)
@@ -80,3 +83,15 @@ def path_errors(planned: FloatArray, flown: FloatArray, valid: BoolArray) -> Pat
         end_m=float(horizontal[-1]),
         vertical_rms_m=float(np.sqrt(np.mean(d[:, 2] ** 2))),
     )
+
+
+def grid_of(
+    k: FloatArray, position: FloatArray, velocity: FloatArray, n: int
+) -> tuple[FloatArray, FloatArray, BoolArray]:
+    """Position and velocity samples at grid places ``k`` onto k = 0 .. n - 1, with the gap
+    rule of ``MAX_GAP_SAMPLES``: what the pass loop and a replay of its log both use."""
+    if len(k) == 0:
+        nan = np.full((n, 3), np.nan)
+        return nan, nan.copy(), np.zeros(n, dtype=np.bool_)
+    both, valid = on_grid(k, np.hstack([position, velocity]), n, MAX_GAP_SAMPLES)
+    return both[:, :3], both[:, 3:], valid

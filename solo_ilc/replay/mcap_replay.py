@@ -17,14 +17,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from solo_ilc.configio import ConfigError
 from solo_ilc.control.ilsmc import tracking_errors
+from solo_ilc.control.path_metrics import grid_of
 from solo_ilc.log import Feedforward, IterationLog, controller_digest, read_iteration_log
 from solo_ilc.log import names as log_names
 from solo_ilc.replay.errors import ReplayError
 from solo_ilc.replay.result import ReplayResult
 from solo_ilc.replay.trace import PassTrace
+
+FloatArray = NDArray[np.float64]
 
 CHAIN_ATOL = 1e-9  # rad: replay is exact; anything above this is another computation
 LOG_NAME = re.compile(r"^iter-(\d{4,})(?:-retry(\d+))?\.mcap$")
@@ -100,6 +104,7 @@ def mcap_trace(log: IterationLog) -> PassTrace:
     else:  # a log whose name does not say its pass: show both
         label = f"pass {j} ({log.path.name})"
     t0 = float(s.time_boot_ms[0]) / 1000.0 - float(s.k[0]) * ref.dt if len(s) else 0.0
+    planned, flown = _path_of(log, ref.n)
     return PassTrace(
         label=label,
         source=log.path,
@@ -117,7 +122,21 @@ def mcap_trace(log: IterationLog) -> PassTrace:
         u_ilc=np.array(log.feedforward.u_ilc),
         valid=valid,
         expected=expected_samples(log),
+        planned=planned,
+        flown=flown,
     )
+
+
+def _path_of(log: IterationLog, n: int) -> tuple[FloatArray | None, FloatArray | None]:
+    """The planned and flown position on the grid (NaN where not flown), when the log has
+    a planned path and its /ilc/path channel (logs from before paths have neither)."""
+    planned = log.planned_path()
+    track = log.path_track
+    if planned is None or track is None:
+        return None, None
+    pos, _, ok = grid_of(track.k, track.position, track.velocity, n)
+    pos[~ok] = np.nan
+    return planned[0], pos
 
 
 def _load(path: Path, partial: bool) -> tuple[IterationLog, PassTrace]:

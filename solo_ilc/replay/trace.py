@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from solo_ilc.control.metrics import AXES, TrackingMetrics, tracking_metrics
+from solo_ilc.control.path_metrics import PathErrors, path_errors
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -50,6 +51,9 @@ class PassTrace:
     u_ilc: FloatArray = field(repr=False)
     valid: BoolArray = field(repr=False)
     expected: int | None = None
+    # the planned and flown position (n, 3) NED m, where the log has them (NaN: not flown)
+    planned: FloatArray | None = field(default=None, repr=False)
+    flown: FloatArray | None = field(default=None, repr=False)
 
     @property
     def n(self) -> int:
@@ -69,6 +73,12 @@ class PassTrace:
             {"k_start": a, "k_end": b, "samples": b - a + 1, "t_start": a * self.dt}
             for a, b in runs(~self.valid)
         ]
+
+    def path_errors(self) -> PathErrors | None:
+        """Horizontal RMS, max, final and vertical RMS against the plan; None without one."""
+        if self.planned is None or self.flown is None:
+            return None
+        return path_errors(self.planned, self.flown, np.all(np.isfinite(self.flown), axis=1))
 
     def tpi(self) -> dict[str, dict[str, float]]:
         m = self.metrics()
@@ -91,6 +101,7 @@ class PassTrace:
             "missing": int(self.n - np.count_nonzero(self.valid)),
             "dt": self.dt,
             "t0": self.t0,
+            "path": None if (pe := self.path_errors()) is None else pe.as_mapping(),
             "u_ilc_max_deg": {
                 a: float(np.degrees(np.max(np.abs(self.u_ilc[:, i])))) for i, a in enumerate(AXES)
             },

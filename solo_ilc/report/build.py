@@ -15,7 +15,7 @@ from solo_ilc.log.atomic import atomic_write
 from solo_ilc.replay import FlightOptions
 from solo_ilc.replay.main import print_json
 from solo_ilc.report.collect import Entry, collect
-from solo_ilc.report.figures import itae_figure, pass_figure
+from solo_ilc.report.figures import itae_figure, pass_figure, path_figure
 from solo_ilc.report.page import render
 
 HTML_NAME = "report.html"
@@ -27,6 +27,7 @@ class Report:
     figures: dict[str, Path]
     itae: Path | None
     entries: list[Entry]
+    path: Path | None = None  # ground track and path error per pass (waypoint missions)
 
     def as_json(self) -> dict[str, Any]:
         return {
@@ -34,6 +35,7 @@ class Report:
             "passes": [e.summary() for e in self.entries],
             "figures": {
                 "itae": None if self.itae is None else str(self.itae),
+                "path": None if self.path is None else str(self.path),
                 "passes": {k: str(v) for k, v in self.figures.items()},
             },
         }
@@ -55,10 +57,11 @@ def make_report(entries: list[Entry], out: Path, title: str) -> Report:
     for i, trace in enumerate(traces):
         figures[trace.label] = pass_figure(trace, out / _slug(trace.label, i))
     itae = itae_figure(traces, out / "itae.png") if traces else None
-    page = render(title, entries, figures, itae)
+    track = path_figure(traces, out / "path.png")
+    page = render(title, entries, figures, itae, track)
     html_path = atomic_write(out / HTML_NAME, page.encode("utf-8"), overwrite=True)
     html_path.chmod(0o644)  # readable like the PNGs beside it (the temp file was 0600)
-    return Report(html_path, figures, itae, entries)
+    return Report(html_path, figures, itae, entries, track)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -93,6 +96,11 @@ def run(args: argparse.Namespace) -> int:
                 print(f"{s['label']}: unreadable: {s['error']}")
             else:
                 itae = ", ".join(f"{a} {v:.4g}" for a, v in s["itae"].items())
-                print(f"{s['label']}: {s['outcome']}, ITAE {itae} deg s^2, {s['samples']} samples")
-        print(f"wrote {report.html} and {len(report.figures) + (report.itae is not None)} PNGs")
+                path = "" if s["path"] is None else f", path RMS {s['path']['rms_m']:.3g} m"
+                print(
+                    f"{s['label']}: {s['outcome']}, ITAE {itae} deg s^2{path}, "
+                    f"{s['samples']} samples"
+                )
+        pngs = len(report.figures) + (report.itae is not None) + (report.path is not None)
+        print(f"wrote {report.html} and {pngs} PNGs")
     return 0

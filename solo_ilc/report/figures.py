@@ -78,3 +78,36 @@ def itae_figure(traces: Sequence[PassTrace], path: Path) -> Path:
     ax.legend()
     ax.grid(alpha=0.3)
     return _save(fig, path)
+
+
+def path_figure(traces: Sequence[PassTrace], path: Path) -> Path | None:
+    """The ground track (planned, the first and the last pass flown, north up) and the path
+    error per pass; None when no pass has a planned path."""
+    flown = [t for t in traces if t.planned is not None and t.flown is not None]
+    if not flown:
+        return None
+    fig, (track, errors) = plt.subplots(1, 2, figsize=(13, 5.5))
+    plan = flown[0].planned
+    assert plan is not None
+    track.plot(plan[:, 1], plan[:, 0], "k--", lw=1.2, label="planned")
+    ends = [(flown[0], "tab:red")] + ([(flown[-1], "tab:blue")] if len(flown) > 1 else [])
+    for t, colour in ends:
+        assert t.flown is not None
+        track.plot(t.flown[:, 1], t.flown[:, 0], color=colour, lw=1, label=f"{t.label} flown")
+    track.set_xlabel("east (m)")
+    track.set_ylabel("north (m)")
+    track.set_aspect("equal", adjustable="datalim")
+    track.set_title("ground track")
+    track.legend(fontsize=8)
+    track.grid(alpha=0.3)
+    x = np.arange(len(flown))
+    errs = [t.path_errors() for t in flown]
+    for key, style in (("rms_m", "o-"), ("max_m", "s--"), ("vertical_rms_m", "^:")):
+        ys = [np.nan if e is None else max(e.as_mapping()[key], 1e-6) for e in errs]
+        errors.semilogy(x, ys, style, label=key.replace("_m", "").replace("_", " "))
+    errors.set_xticks(x, [t.label for t in flown], rotation=30 if len(flown) > 6 else 0, ha="right")
+    errors.set_ylabel("path error (m)")
+    errors.set_title("path error per pass")
+    errors.legend()
+    errors.grid(alpha=0.3, which="both")
+    return _save(fig, path)

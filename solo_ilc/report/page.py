@@ -34,11 +34,15 @@ def _img(path: Path, alt: str) -> str:
     return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
 
 
-def _row(e: Entry) -> str:
+PATH_KEYS = ("rms_m", "max_m", "end_m", "vertical_rms_m")
+
+
+def _row(e: Entry, path: bool) -> str:
     if e.trace is None:
+        span = 11 + (len(PATH_KEYS) if path else 0)
         return (
             f'<tr class="bad"><td class="l">{html.escape(e.label)}</td><td class="l">unreadable'
-            f'</td><td class="l err" colspan="11">{html.escape(e.error)}</td></tr>'
+            f'</td><td class="l err" colspan="{span}">{html.escape(e.error)}</td></tr>'
         )
     s = e.trace.summary()
     cls = "" if s["outcome"] in ("completed", "flown") and not s["reason"] else ' class="part"'
@@ -47,14 +51,24 @@ def _row(e: Entry) -> str:
     cells += [f"<td>{_num(s['rms'][a], 3)}</td>" for a in AXES]
     cells += [f"<td>{_num(s['max'][a], 3)}</td>" for a in AXES]
     cells += [f"<td>{s['samples']} / {s['expected']}</td>", f"<td>{s['gaps']}</td>"]
+    if path:
+        p = s["path"] or {}
+        cells += [f"<td>{_num(p.get(k, math.nan), 3)}</td>" for k in PATH_KEYS]
     return f"<tr{cls}>{''.join(cells)}</tr>"
 
 
 def render(
-    title: str, entries: Sequence[Entry], figures: dict[str, Path], itae: Path | None
+    title: str,
+    entries: Sequence[Entry],
+    figures: dict[str, Path],
+    itae: Path | None,
+    track: Path | None = None,
 ) -> str:
+    path = track is not None
     head = "".join(f"<th>{h} {a}</th>" for h in ("ITAE", "RMS", "max") for a in AXES)
-    rows = "\n".join(_row(e) for e in entries)
+    tail = "".join(f"<th>path {k[:-2].replace('_', ' ')} (m)</th>" for k in PATH_KEYS)
+    head_end = "<th>samples</th><th>gaps</th>" + (tail if path else "")
+    rows = "\n".join(_row(e, path) for e in entries)
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
@@ -65,7 +79,7 @@ def render(
         "max error in degrees over the samples that count; samples = valid / on the grid; "
         "gaps = stretches of missing samples.</p>",
         "<h2>Summary</h2>",
-        f"<table><tr><th>pass</th><th>outcome</th>{head}<th>samples</th><th>gaps</th></tr>",
+        f"<table><tr><th>pass</th><th>outcome</th>{head}{head_end}</tr>",
         rows,
         "</table>",
     ]
@@ -81,6 +95,14 @@ def render(
         parts.append("</ul>")
     if itae is not None:
         parts += ["<h2>ITAE per pass</h2>", _img(itae, "ITAE per pass")]
+    if track is not None:
+        parts += [
+            "<h2>Path</h2>",
+            '<p class="note">The ground track: planned, and the first and last pass flown '
+            "(LOCAL_POSITION_NED as the vehicle reported it); path error = horizontal distance "
+            "from the planned position at the same time, in metres.</p>",
+            _img(track, "ground track and path error per pass"),
+        ]
     for e in entries:
         if e.trace is not None and e.label in figures:
             parts += [f"<h2>{html.escape(e.label)}</h2>", _img(figures[e.label], e.label)]

@@ -49,6 +49,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="learning rate, overrides controller.lambda (0 < L < 2)")  # fmt: skip
     p.add_argument("--learn-aborted", action="store_true", default=None,
                    help="learn from aborted passes too (their flown part)")  # fmt: skip
+    p.add_argument("--frozen", action="store_true",
+                   help="fly the run's latest feedforward (attitude and path) as it is, "
+                   "learning nothing from the passes")  # fmt: skip
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file")
     p.add_argument("--sysid", type=int, help="our MAVLink system id (default 255)")
     p.add_argument("--compid", type=int, help="our component id (default 191)")
@@ -91,6 +94,7 @@ def options_from(args: argparse.Namespace) -> FlyOptions:
         compid=args.compid,
         target_sysid=args.target_sysid,
         learn_aborted=args.learn_aborted,
+        frozen=args.frozen,
         lam=args.lam,
         lockstep_clock=True if args.lockstep and args.connect else None,
         progress=not args.no_progress,

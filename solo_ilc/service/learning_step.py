@@ -35,12 +35,12 @@ from solo_ilc.control.path_learning import (
     next_path_correction,
     path_margin,
 )
+from solo_ilc.control.path_metrics import grid_of
 from solo_ilc.log import Feedforward, controller_digest, read_iteration_log
 from solo_ilc.log.iteration_reader import IterationLog
 from solo_ilc.mission import MissionReference
 from solo_ilc.mission.mission_reference import planned_velocity
 from solo_ilc.service.pass_loop import PassData
-from solo_ilc.service.path_watch import grid_of
 
 FloatArray = NDArray[np.float64]
 

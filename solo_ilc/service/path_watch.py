@@ -16,15 +16,12 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from solo_ilc.control.path_metrics import PathErrors, on_grid, path_errors
+from solo_ilc.control.path_metrics import MAX_GAP_SAMPLES, PathErrors, grid_of, path_errors
 from solo_ilc.link.telemetry import LocalPositionSample
 from solo_ilc.log import IterationLogWriter
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
-# Two position samples further apart than this (in pass samples) leave a gap between them
-# rather than a straight line: at 10 Hz and dt 0.01 s, three samples lost in a row.
-MAX_GAP_SAMPLES = 40
 Stop = Callable[[str], None]
 
 
@@ -92,7 +89,7 @@ class PathWatch:
             )
 
     def grid(self) -> tuple[FloatArray, FloatArray, BoolArray]:
-        """(position, velocity, valid) on the pass grid (``path_metrics.on_grid``)."""
+        """(position, velocity, valid) on the pass grid (``path_metrics.grid_of``)."""
         return grid_of(np.array(self.k), np.array(self.position), np.array(self.velocity), self.n)
 
     def errors(self, flown_to: int | None = None) -> PathErrors | None:
@@ -103,15 +100,3 @@ class PathWatch:
         if flown_to is not None:
             valid[flown_to + 1 :] = False
         return path_errors(self.planned, pos, valid)
-
-
-def grid_of(
-    k: FloatArray, position: FloatArray, velocity: FloatArray, n: int
-) -> tuple[FloatArray, FloatArray, BoolArray]:
-    """Position and velocity samples at grid places ``k`` onto k = 0 .. n - 1, with the gap
-    rule of ``MAX_GAP_SAMPLES``: what the pass loop and a replay of its log both use."""
-    if len(k) == 0:
-        nan = np.full((n, 3), np.nan)
-        return nan, nan.copy(), np.zeros(n, dtype=np.bool_)
-    both, valid = on_grid(k, np.hstack([position, velocity]), n, MAX_GAP_SAMPLES)
-    return both[:, :3], both[:, 3:], valid

@@ -1,5 +1,6 @@
 """The run's picture, ``RUN/learning.png``: ITAE per axis pass by pass (log scale, the
-paper's Figure 7 for this run), and the tracking error of the first and the last pass."""
+paper's Figure 7 for this run), and the tracking error of the first and the last pass;
+for a waypoint mission also the path error per pass (RMS and max, metres) beside the ITAE."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
 from numpy.typing import NDArray
 
 from solo_ilc.service.progress import AXES, TableRow
@@ -27,8 +29,15 @@ def learning_plot(
     title: str,
 ) -> Path:
     """``first``/``last``: (iteration, errors (N, 3) deg) of two completed passes."""
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 8))
     done = [r for r in rows if r.outcome == "completed"]
+    with_path = [r for r in done if r.path is not None]
+    if with_path:
+        fig, axes = plt.subplots(2, 2, figsize=(14, 8), gridspec_kw={"width_ratios": [3, 2]})
+        top, bottom = axes[0, 0], axes[1, 0]
+        _path_panel(axes[0, 1], with_path)
+        axes[1, 1].axis("off")
+    else:
+        fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 8))
     for i, axis in enumerate(AXES):
         js = [r.iteration for r in done]
         ys = [max(r.itae[axis], 1e-12) for r in done]
@@ -53,3 +62,17 @@ def learning_plot(
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _path_panel(ax: Axes, rows: Sequence[TableRow]) -> None:
+    js = [r.iteration for r in rows]
+    for key, style, label in (("rms_m", "o-", "RMS"), ("max_m", "s--", "max")):
+        ys = [max(r.path[key], 1e-6) for r in rows]  # type: ignore[index]
+        ax.semilogy(js, ys, style, color="tab:purple", label=f"horizontal {label}")
+    ys = [max(r.path["vertical_rms_m"], 1e-6) for r in rows]  # type: ignore[index]
+    ax.semilogy(js, ys, "^:", color="tab:gray", label="vertical RMS")
+    ax.set_xlabel("pass j")
+    ax.set_ylabel("path error (m)")
+    ax.set_title("flown path against the plan")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()

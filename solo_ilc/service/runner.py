@@ -108,6 +108,7 @@ class FlyOptions:
     compid: int | None = None
     target_sysid: int | None = None
     learn_aborted: bool | None = None  # None: fly.learn_aborted
+    frozen: bool = False  # fly the latest feedforward as it is, learn nothing
     lam: float | None = None  # None: controller.lambda
     heartbeat_timeout_s: float = 30.0
     # The vehicle is a lockstep simulator (default: when the bundled one is started so):
@@ -470,7 +471,8 @@ class Run:
                 self.hooks.on_pass(report)
             if stop is not None:
                 raise stop
-            learn = end.outcome == "completed" or (fly_cfg.learn_aborted and data.samples > 0)
+            flown = end.outcome == "completed" or (fly_cfg.learn_aborted and data.samples > 0)
+            learn = flown and not self.o.frozen
             if end.outcome == "completed":
                 verdict = self._verdict(report)
                 if verdict is not None:

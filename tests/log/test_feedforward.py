@@ -236,3 +236,43 @@ def test_kill_9_while_writing_never_leaves_a_half_file_that_loads(tmp_path: Path
     temps = [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
     print(f"{start} files written across 4 kills, {len(temps)} torn temp files left and ignored")
     assert start > 0
+
+
+def test_a_path_correction_travels_with_the_attitude_term_in_one_file(tmp_path: Path) -> None:
+    rng = np.random.default_rng(4)
+    base = learned(2)
+    accel, climb = rng.normal(size=(50, 2)), rng.normal(size=50)
+    ff = Feedforward(
+        base.iteration, base.dt, base.u_ilc, DIGEST, "cd" * 32, S=base.S,
+        path_accel=accel, path_climb=climb,
+    )  # fmt: skip
+    back = load_feedforward(save_feedforward(tmp_path, ff), reference(), DIGEST)
+    assert back.path_accel is not None and back.path_climb is not None
+    np.testing.assert_array_equal(back.path_accel, accel)
+    np.testing.assert_array_equal(back.path_climb, climb)
+    assert learned(1).path_accel is None  # a run that does not learn its path: none
+
+
+@pytest.mark.parametrize(
+    ("change", "key", "message"),
+    [
+        ({"path_accel": np.zeros((10, 2))}, "path_accel", "come together"),
+        ({"path_accel": np.zeros((10, 3)), "path_climb": np.zeros(10)}, "path_accel", "(10, 2)"),
+        ({"path_accel": np.zeros((10, 2)), "path_climb": np.zeros(9)}, "path_climb", "(10,)"),
+        (
+            {"path_accel": np.full((10, 2), np.nan), "path_climb": np.zeros(10)},
+            "path_accel",
+            "finite",
+        ),
+    ],
+)
+def test_a_malformed_path_correction_is_refused_naming_the_array(
+    tmp_path: Path, change: dict[str, np.ndarray], key: str, message: str
+) -> None:
+    arrays = {**good_arrays(), **change}
+    path = tmp_path / "feedforward-0001.npz"
+    path.write_bytes(npz_bytes(arrays))
+    with pytest.raises(FeedforwardError) as err:
+        load_feedforward(path)
+    assert str(err.value).startswith(f"{path}: {key}: "), str(err.value)
+    assert message in str(err.value)
