@@ -59,7 +59,8 @@ class MissionReference:
     """A compiled mission: ``reference`` is the core's x_d (radians, t = k dt, n + 2 samples);
     ``climb_rate`` is the vertical demand per sample (m/s, up positive, n samples) that the
     pass runner turns into the thrust field; ``position`` is the planned path (n, 3) in metres
-    north/east/down from home, or None for attitude profiles."""
+    north/east/down from home, and ``corridor`` its farthest distance (m) from the straight
+    legs between the waypoints, both None for attitude profiles."""
 
     name: str
     kind: MissionKind
@@ -73,6 +74,7 @@ class MissionReference:
     takeoff_altitude: float
     home: GeoPoint | None = None
     position: FloatArray | None = dataclasses.field(default=None, repr=False)
+    corridor: float | None = None
 
     def __post_init__(self) -> None:
         n = self.reference.n

@@ -4,9 +4,12 @@ home, where it stops and for how long, the speeds in force on each leg, and the 
 Supported commands (anything else is refused with its line):
 - item 0: home (NAV_WAYPOINT, or command 0 as Mission Planner writes it), frame 0 (AMSL);
 - NAV_TAKEOFF, only right after home: the altitude the preflight climbs to;
-- NAV_WAYPOINT: a point the path passes through; param1 > 0 makes it stop and hold there
-  that many seconds. param2..4 (acceptance radius, pass radius, yaw) are ignored, as
-  ArduCopter ignores them (its yaw comes from WP_YAW_BEHAVIOR or CONDITION_YAW);
+- NAV_WAYPOINT: a straight leg from the previous point to this one; param1 > 0 makes it
+  stop and hold there that many seconds. param2..4 (acceptance radius, pass radius, yaw)
+  are ignored, as ArduCopter ignores them (its yaw comes from WP_YAW_BEHAVIOR or
+  CONDITION_YAW);
+- NAV_SPLINE_WAYPOINT: a curved leg to this point, part of one smooth spline through the
+  run of consecutive spline waypoints; param1 > 0 holds as for NAV_WAYPOINT;
 - NAV_LOITER_TIME: stop at the point and hold param1 seconds;
 - DO_CHANGE_SPEED: param1 0/1 = horizontal speed, 2 = climb, 3 = descent; param2 m/s
   (-1 = unchanged); in force from the leg that starts at the previous point;
@@ -19,6 +22,7 @@ and ends at the last one.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,9 +36,17 @@ from solo_ilc.mission.wpl import WplItem
 NAV_WAYPOINT = 16
 NAV_LOITER_TIME = 19
 NAV_TAKEOFF = 22
+NAV_SPLINE_WAYPOINT = 82
 CONDITION_YAW = 115
 DO_CHANGE_SPEED = 178
-SUPPORTED = (NAV_WAYPOINT, NAV_LOITER_TIME, NAV_TAKEOFF, CONDITION_YAW, DO_CHANGE_SPEED)
+SUPPORTED = (
+    NAV_WAYPOINT,
+    NAV_SPLINE_WAYPOINT,
+    NAV_LOITER_TIME,
+    NAV_TAKEOFF,
+    CONDITION_YAW,
+    DO_CHANGE_SPEED,
+)
 POSITION_FRAMES = {0: False, 3: True, 5: False, 6: True}  # frame -> altitude relative to home
 # ArduPilot's Location: metres per degree of latitude (LATLON_TO_M * 1e7).
 M_PER_DEG = 111318.84502145034
@@ -52,12 +64,14 @@ class Speeds:
 @dataclass(frozen=True)
 class RoutePoint:
     """A point of the path: metres north, east, down from home; hold time at it; the speeds
-    in force on the leg that leaves it."""
+    in force on the leg that leaves it; whether the leg that arrives at it is a spline (as
+    ArduPilot, the destination's command sets the leg's shape)."""
 
     line: int
     ned: tuple[float, float, float]
     hold: float
     speeds: Speeds
+    spline: bool = False
 
 
 @dataclass(frozen=True)
@@ -120,7 +134,7 @@ def build_route(
         elif it.command == DO_CHANGE_SPEED:
             speeds = _changed_speed(path, it, speeds)
             if points:
-                points[-1] = RoutePoint(points[-1].line, points[-1].ned, points[-1].hold, speeds)
+                points[-1] = dataclasses.replace(points[-1], speeds=speeds)
         else:
             ned = _local_ned(path, it, home, min_altitude)
             hold = it.params[0]
@@ -133,7 +147,7 @@ def build_route(
                     f"point coincides with the previous one at line "
                     f"{points[-1].line}: merge them (use param1 to hold)",
                 )
-            points.append(RoutePoint(it.line, ned, hold, speeds))
+            points.append(RoutePoint(it.line, ned, hold, speeds, it.command == NAV_SPLINE_WAYPOINT))
     if len(points) < 2:
         raise at_line(
             path,

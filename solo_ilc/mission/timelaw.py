@@ -8,6 +8,11 @@ shaped so acceleration and jerk are continuous.
    rest, bounds acceleration by a and jerk by about a / T1, and makes the jerk continuous,
    which is what keeps the attitude rate of the flat outputs continuous. The path gets
    T1 + T2 longer in time.
+3. Averaging fills a narrow dip of the caps (a rounded corner: the speed falls to the
+   corner's cap within a metre or two and rises again) with the faster speed around it, so
+   the shaped speed can pass the cap there (a 90 deg corner of 2 m: 1.5 m/s through a
+   1.0 m/s cap). Where it does, the caps are lowered by the ratio and steps 1-2 redone,
+   until the shaped speed is within ``CAP_SLACK`` of the caps everywhere.
 """
 
 from __future__ import annotations
@@ -16,6 +21,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
+CAP_SLACK = 0.01
+CAP_ROUNDS = 20
 
 
 def max_speed_profile(s: FloatArray, v_cap: FloatArray, accel: FloatArray) -> FloatArray:
@@ -54,3 +61,22 @@ def distance_of(sdot: FloatArray, dt: float, length: float) -> tuple[FloatArray,
     s = np.concatenate(([0.0], np.cumsum(0.5 * (sdot[1:] + sdot[:-1]) * dt)))
     scale = length / s[-1]
     return s * scale, sdot * scale
+
+
+def speed_within_caps(
+    s: FloatArray, v_cap: FloatArray, accel: FloatArray, dt: float, t1: float, t2: float
+) -> FloatArray:
+    """Distance along the curve (the grid ``s``) at each k dt: steps 1-3 above."""
+    limit = np.array(v_cap, dtype=np.float64)
+    for _ in range(CAP_ROUNDS):
+        v = max_speed_profile(s, limit, accel)
+        sdot = box_shaped_speed(time_of(s, v), v, dt, t1, t2)
+        flown, sdot = distance_of(sdot, dt, float(s[-1]))
+        over = sdot / np.interp(flown, s, v_cap)
+        if np.max(over) <= 1.0 + CAP_SLACK:
+            break
+        # Spread each excess over the curve samples it was flown across.
+        excess = np.ones_like(s)
+        np.maximum.at(excess, np.searchsorted(s, flown).clip(0, len(s) - 1), over)
+        limit = limit / np.maximum(excess, 1.0)
+    return flown
