@@ -43,3 +43,8 @@ def speed(v: float, kind: int = 1) -> Row:
 
 def yaw_hold(deg: float) -> Row:
     return (3, 115, (deg, 0, 0, 0), 0.0, 0.0, 0.0)
+
+
+def spline_wp(north: float, east: float, alt: float, hold: float = 0.0) -> Row:
+    lat, lon = latlon(north, east)
+    return (3, 82, (hold, 0, 0, 0), lat, lon, alt)
