@@ -12,7 +12,9 @@ shaped so acceleration and jerk are continuous.
    corner's cap within a metre or two and rises again) with the faster speed around it, so
    the shaped speed can pass the cap there (a 90 deg corner of 2 m: 1.5 m/s through a
    1.0 m/s cap). Where it does, the caps are lowered by the ratio and steps 1-2 redone,
-   until the shaped speed is within ``CAP_SLACK`` of the caps everywhere.
+   until the shaped speed is within ``CAP_SLACK`` of the caps everywhere (8-10 rounds for
+   the surveys and the figure-eight; after ``CAP_ROUNDS`` the planner's lean check, which
+   replans with lower caps, sees what is left).
 """
 
 from __future__ import annotations
@@ -75,8 +77,6 @@ def speed_within_caps(
         over = sdot / np.interp(flown, s, v_cap)
         if np.max(over) <= 1.0 + CAP_SLACK:
             break
-        # Spread each excess over the curve samples it was flown across.
-        excess = np.ones_like(s)
-        np.maximum.at(excess, np.searchsorted(s, flown).clip(0, len(s) - 1), over)
-        limit = limit / np.maximum(excess, 1.0)
+        moving = np.diff(flown, prepend=-1.0) > 0.0  # at rest s repeats; interp needs it rising
+        limit = limit / np.maximum(np.interp(s, flown[moving], over[moving]), 1.0)
     return flown

@@ -71,7 +71,8 @@ class PathOptions:
         metadata=spec(
             gt=0,
             le=1,
-            doc="plan within this share of the lean limit, "
+            doc="plan within this share of the lean limit (and of the heading "
+            "acceleration limit where the heading follows the path), "
             "leaving the rest to the controller's corrections",
         ),
     )
