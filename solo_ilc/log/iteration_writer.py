@@ -107,6 +107,7 @@ def _mission_metadata(m: MissionReference) -> dict[str, Any]:
         },
         "home": None if h is None else {"lat": h.lat, "lon": h.lon, "alt_amsl": h.alt_amsl},
         "takeoff_altitude": m.takeoff_altitude,
+        "corridor": m.corridor,
         "phases": [
             {"label": p.label, "t_start": p.t_start, "t_end": p.t_end, "line": p.line}
             for p in m.phases
