@@ -206,3 +206,25 @@ def test_a_spline_that_leaves_the_corridor_is_refused_naming_the_line(
     assert 2.5 < m.corridor <= 20.5
     nearest = int(np.argmin(np.linalg.norm(legs - m.position[np.argmax(d)], axis=1)))
     assert text.startswith(f"{path}: line {nearest + 3}: the path from line 3 to line 8 strays")
+
+
+@pytest.mark.parametrize(
+    "rows",
+    [
+        [wp(n, e, 10) for n, e in LAWNMOWER],
+        [wp(0, 0, 10), wp(20, 0, 10), wp(0, 0.5, 10)],  # a 179 deg turn: a stop
+    ],
+    ids=["rounded corners", "stop and turn"],
+)
+def test_attitude_rate_is_continuous(write_mission: Callable[..., Path], rows: list[Row]) -> None:
+    # A continuous attitude rate halves its largest sample-to-sample step when dt halves
+    # (measured 0.50-0.62); a step in the rate would keep it (ratio 1), a step in attitude
+    # would double it (2).
+    path = write_mission(wpl_text(rows))
+    steps = [
+        np.max(np.abs(np.diff(load_mission(path, dt).reference.x2d, axis=0)), axis=0)
+        for dt in (0.01, 0.005)
+    ]
+    moving = steps[0] > np.radians(0.01)  # roll is 0 to rounding on a straight out-and-back
+    assert np.any(moving)
+    assert np.all(steps[1][moving] < 0.7 * steps[0][moving]), np.degrees(steps)
