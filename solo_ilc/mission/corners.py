@@ -6,13 +6,15 @@ A corner is a degree-7 Bezier blend that leaves the incoming leg a setback ``L``
 waypoint and joins the outgoing leg ``L`` after it; ``L`` is the corner radius, clipped to
 half of either adjacent leg so that neighbouring blends never overlap. Its first four
 control points lie on the incoming leg and its last four on the outgoing one, ``d = L / 5``
-apart from each end. On a line the second and third derivatives vanish, so at both joints
-curvature and its derivative are zero, as on the legs: the path is C3 in arc length, and
-flown by a smooth time law its acceleration (attitude) and jerk (attitude rate) stay
-continuous. Spacing 0.2 L gives a peak curvature of 0.64 / L at 45 deg, 1.33 / L at 90 deg
-and 2.47 / L at 120 deg, where the best spacing for each turn (0.24 L to 0.18 L) would give
-0.54, 1.30 and 2.22 / L: one spacing for every turn costs little. A blend strays from its
-legs by at most 0.26 L (at 90 deg; 0.52 m at the default 2 m radius).
+apart from each end. A Bezier curve's second and third derivatives at an end are
+differences of its first (last) three and four control points, which vanish for evenly
+spaced points on a line: at both joints curvature and its derivative are zero, as on the
+legs, so the path is C3 in arc length, and flown by a smooth time law its acceleration
+(attitude) and jerk (attitude rate) stay continuous. Spacing 0.2 L gives a peak
+curvature of 0.64 / L at 45 deg, 1.33 / L at 90 deg and 2.47 / L at 120 deg, where the best
+spacing for each turn (0.24 L to 0.18 L) would give 0.54, 1.30 and 2.22 / L: one spacing
+for every turn costs little. A blend strays from its legs by at most 0.26 L (at 90 deg;
+0.52 m at the default 2 m radius).
 
 The stretch is one piecewise polynomial p(u), all pieces of degree 7 in Bernstein form
 (scipy's BPoly). On a leg u is arc length; on a blend u runs over 7 d, so |dp/du| = 1 at the
