@@ -34,6 +34,9 @@ def test_shipped_waypoint_missions_compile_within_solo_limits(name: str) -> None
     assert m.kind == "waypoints"
     assert m.n > 1000
     assert m.home is not None and m.position is not None
+    # Dense spline waypoints on a smooth curve: the spline keeps to the legs between them,
+    # well inside the 0.5 m margin alone.
+    assert m.corridor is not None and m.corridor < 0.5
 
 
 def test_comments_blank_lines_and_crlf_are_accepted(write_mission: Callable[..., Path]) -> None:
