@@ -20,6 +20,7 @@ from solo_ilc.mission import (
     load_mission,
 )
 from solo_ilc.mission.corners import distance_to_legs
+from solo_ilc.mission.timelaw import CAP_SLACK
 
 # corners.py: a blend strays at most 0.26 L from its legs (0.2594 L at 90 deg).
 BLEND_DEVIATION = 0.2594
@@ -84,6 +85,26 @@ def test_plain_legs_are_straight_with_corners_rounded_near_their_waypoints(
     assert np.all(v[round(5 / m.dt) : -round(5 / m.dt)] > 0.3)
     np.testing.assert_allclose(m.position[-1], legs[-1], atol=MM)
     assert_smooth_and_within_lean(m)
+
+
+@pytest.mark.parametrize("points", [LAWNMOWER, BOX, ZIGZAG], ids=["lawnmower", "box", "zigzag"])
+def test_corners_are_flown_at_the_curvature_speed_cap(
+    write_mission: Callable[..., Path], points: list[tuple[float, float]]
+) -> None:
+    # With a jerk of 5 m/s^3 the change of curvature no longer limits the speed in the
+    # corners, sqrt(accel / curvature) does: the lateral acceleration reaches accel and
+    # stays within the time law's slack (1 % in speed, so 2 % in v^2 k), plus 1e-3 for the
+    # second differences of the sampled positions.
+    accel = 1.0
+    m = compile_rows(write_mission, [wp(n, e, 10) for n, e in points], jerk=5.0, accel=accel)
+    assert m.position is not None
+    v = np.diff(m.position, axis=0) / m.dt
+    a = np.diff(m.position, 2, axis=0) / m.dt**2
+    mid = 0.5 * (v[1:] + v[:-1])
+    tangent = mid / np.maximum(np.linalg.norm(mid, axis=1), 1e-9)[:, None]
+    lateral = np.linalg.norm(a - np.sum(a * tangent, axis=1)[:, None] * tangent, axis=1)
+    assert np.max(lateral) > 0.95 * accel
+    assert np.max(lateral) <= ((1.0 + CAP_SLACK) ** 2 + 1e-3) * accel
 
 
 def test_a_single_long_leg_is_flown_exactly_on_its_line(
