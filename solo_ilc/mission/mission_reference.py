@@ -60,8 +60,9 @@ class MissionReference:
     """A compiled mission: ``reference`` is the core's x_d (radians, t = k dt, n + 2 samples);
     ``climb_rate`` is the vertical demand per sample (m/s, up positive, n samples) that the
     pass runner turns into the thrust field; ``position`` is the planned path (n, 3) in metres
-    north/east/down from home, or None for attitude profiles; ``acceleration`` the planned
-    acceleration (n + 2, 3) x1d is the flatness of (``with_path`` re-derives it).
+    north/east/down from home, and ``corridor`` its farthest distance (m) from the straight
+    legs between the waypoints, both None for attitude profiles; ``acceleration`` the
+    planned acceleration (n + 2, 3) x1d is the flatness of (``with_path`` re-derives it).
 
     ``run_sha256``: the digest of the mission as compiled, when this is that mission with
     a learned path correction (``with_path``); ``digest`` is always what this pass flies."""
@@ -78,6 +79,7 @@ class MissionReference:
     takeoff_altitude: float
     home: GeoPoint | None = None
     position: FloatArray | None = dataclasses.field(default=None, repr=False)
+    corridor: float | None = None
     acceleration: FloatArray | None = dataclasses.field(default=None, repr=False)
     gravity: float = 9.81
     run_sha256: str | None = None
