@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from solo_ilc.configio import spec
+from solo_ilc.control.inner_model import InnerLoopModel, SecondOrderLoopModel
 from solo_ilc.control.learning import zero_phase_lowpass
 from solo_ilc.control.margin import frequency_grid, qfilter_gain
 
@@ -86,6 +87,20 @@ class AttitudeLag:
         s = 1j * omega
         g = self.wn**2 / (s * s + 2.0 * self.zeta * self.wn * s + self.wn**2)
         return np.asarray(g * np.exp(-s * self.delay_s), dtype=np.complex128)
+
+
+def attitude_lag(model: InnerLoopModel, c: tuple[float, float, float]) -> AttitudeLag:
+    """The attitude loop as the path sees it: ArduCopter's identified loop (the slower of
+    roll and pitch), or, over the paper's modelled loop, the sliding surface's own first
+    order e' = -c e, critically damped at c, which is what ILSMC leaves of it."""
+    if isinstance(model, SecondOrderLoopModel):
+        axis = 0 if model.wn[0] <= model.wn[1] else 1
+        return AttitudeLag(model.wn[axis], model.zeta[axis])
+    return AttitudeLag(min(c[0], c[1]), 1.0)
+
+
+class PathRefusedError(RuntimeError):
+    """The path cannot be learned safely from this run (the numbers say why)."""
 
 
 @dataclass(frozen=True)

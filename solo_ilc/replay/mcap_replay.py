@@ -21,9 +21,11 @@ from numpy.typing import NDArray
 
 from solo_ilc.configio import ConfigError
 from solo_ilc.control.ilsmc import tracking_errors
+from solo_ilc.control.path_learning import PathCorrection, PathRefusedError
 from solo_ilc.control.path_metrics import grid_of
 from solo_ilc.log import Feedforward, IterationLog, controller_digest, read_iteration_log
 from solo_ilc.log import names as log_names
+from solo_ilc.log.path_record import path_learning_of
 from solo_ilc.replay.errors import ReplayError
 from solo_ilc.replay.result import ReplayResult
 from solo_ilc.replay.trace import PassTrace
@@ -127,6 +129,27 @@ def mcap_trace(log: IterationLog) -> PassTrace:
     )
 
 
+def _flown_path(log: IterationLog) -> PathCorrection:
+    ff = log.feedforward
+    if ff.path_accel is None or ff.path_climb is None:
+        return PathCorrection.zeros(ff.n)
+    return PathCorrection(np.array(ff.path_accel), np.array(ff.path_climb))
+
+
+def _path_difference(log: IterationLog, replayed: PathCorrection) -> float:
+    """How far the path correction ``log``'s pass flew is from the one replayed before it
+    (m/s^2 and m/s alike: both are zero for an exact chain)."""
+    flown = _flown_path(log)
+    if flown.n != replayed.n:
+        raise ReplayError(log.path, "feedforward", "flew a path correction of another length")
+    return float(
+        max(
+            np.max(np.abs(flown.accel - replayed.accel)),
+            np.max(np.abs(flown.climb - replayed.climb)),
+        )
+    )
+
+
 def _path_of(log: IterationLog, n: int) -> tuple[FloatArray | None, FloatArray | None]:
     """The planned and flown position on the grid (NaN where not flown), when the log has
     a planned path and its /ilc/path channel (logs from before paths have neither)."""
@@ -161,10 +184,17 @@ def _load(path: Path, partial: bool) -> tuple[IterationLog, PassTrace]:
     return log, trace
 
 
+def run_reference(log: IterationLog) -> str:
+    """The digest of the run's mission as compiled (a pass that flew a learned path
+    correction flew another reference; a log from before paths has only the one)."""
+    m = log.meta(log_names.META_MISSION)
+    return str(m.get("run_reference_sha256", m["reference_sha256"]))
+
+
 def _check_chain(logs: list[IterationLog]) -> None:
     first = logs[0]
     run = first.meta(log_names.META_PASS)["run"]
-    ref = first.meta(log_names.META_MISSION)["reference_sha256"]
+    ref = run_reference(first)
     ctrl = controller_digest(first.learner())
     seen: dict[int, Path] = {}
     for prev, log in zip([None, *logs[:-1]], logs, strict=True):
@@ -176,7 +206,7 @@ def _check_chain(logs: list[IterationLog]) -> None:
         seen[j] = log.path
         if log.meta(log_names.META_PASS)["run"] != run:
             raise ReplayError(log.path, "run", f"belongs to another run than {first.path} ({run})")
-        if log.meta(log_names.META_MISSION)["reference_sha256"] != ref:
+        if run_reference(log) != ref:
             raise ReplayError(log.path, "reference", f"flies another reference than {first.path}")
         if controller_digest(log.learner()) != ctrl:
             raise ReplayError(log.path, "learning", f"has another learning setup than {first.path}")
@@ -198,31 +228,46 @@ def replay_mcap(paths: Sequence[str | Path], *, partial: bool = False) -> Replay
     chain: list[dict[str, Any]] = []
     S = np.zeros_like(u)
     learner = logs[0].learner()
+    path = path_learning_of(logs[0])
+    corr = None if path is None else _flown_path(logs[0])
     for log, trace in loaded:
         learner = log.learner()
         diff = float(np.max(np.abs(learner.u_ilc - u)))
+        if corr is not None:
+            diff = max(diff, _path_difference(log, corr))
         if diff > CHAIN_ATOL:
             raise ReplayError(
                 log.path,
                 "feedforward",
                 f"flew a learned term that differs from the one replayed from the log before "
-                f"it by {diff:.3g} rad: the logs are not one run learned by eq. (60)",
+                f"it by {diff:.3g} (rad, or m/s^2 of path): the logs are not one run learned "
+                "pass by pass",
             )
         chain.append({"log": str(log.path), "iteration": log.iteration, "max_abs_diff": diff})
         learner.u_ilc = u
         u, S = learner.next_feedforward(trace.x1, trace.x2, trace.valid)
+        if path is not None:
+            try:
+                corr = path.next(log)
+            except PathRefusedError as exc:
+                raise ReplayError(log.path, "path", str(exc)) from exc
     if not np.all(np.isfinite(u)):
         raise ReplayError(logs[-1].path, "u_ilc", "the learned term is not finite: not written")
     last = logs[-1]
+    meta = dict(last.feedforward.meta)
+    if path is not None:
+        meta["path"] = path.meta()
     ff = Feedforward(
         last.iteration + 1,
         learner.reference.dt,
         u,
-        last.meta(log_names.META_MISSION)["reference_sha256"],
+        run_reference(last),
         controller_digest(learner),
         source_log=last.path.name,
         S=S,
-        meta=dict(last.feedforward.meta),
+        meta=meta,
+        path_accel=None if corr is None else corr.accel,
+        path_climb=None if corr is None else corr.climb,
     )
     warnings = tuple(
         f"{t.source}: {t.reason}; learned from anyway (--partial learn)"

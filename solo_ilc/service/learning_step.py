@@ -6,40 +6,23 @@ computes, and a log that cannot say everything needed to recompute it fails here
 rather than at replay time. The grid read back must equal the one the pass flew.
 
 A waypoint run that learns its path (``fly.learn_path``) also learns the next pass's path
-correction from the same log (``PathLearning``: its /ilc/path channel against the planned
-path in its reference attachment); both go into one feedforward file.
+correction from the same log (``log.path_record.PathLearning``: its /ilc/path channel
+against the planned path in its reference attachment); both go into one feedforward file.
 """
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from solo_ilc.configio import ConfigError
 from solo_ilc.control.ilsmc import tracking_errors
-from solo_ilc.control.inner_model import InnerLoopModel, SecondOrderLoopModel
 from solo_ilc.control.metrics import TrackingMetrics, itae, tracking_metrics
-from solo_ilc.control.path_learning import (
-    AttitudeLag,
-    DragFit,
-    PathCorrection,
-    PathLearningConfig,
-    PathMargin,
-    identify_drag,
-    next_path_correction,
-    path_margin,
-)
-from solo_ilc.control.path_metrics import grid_of
 from solo_ilc.log import Feedforward, controller_digest, read_iteration_log
-from solo_ilc.log.iteration_reader import IterationLog
+from solo_ilc.log.path_record import PathLearning
 from solo_ilc.mission import MissionReference
-from solo_ilc.mission.mission_reference import planned_velocity
 from solo_ilc.service.pass_loop import PassData
 
 FloatArray = NDArray[np.float64]
@@ -47,89 +30,6 @@ FloatArray = NDArray[np.float64]
 
 class LearningError(RuntimeError):
     """The log of a pass does not reproduce the pass: nothing is learned from it."""
-
-
-class PathRefusedError(RuntimeError):
-    """The path cannot be learned safely from this run (the numbers say why)."""
-
-
-def attitude_lag(model: InnerLoopModel, c: tuple[float, float, float]) -> AttitudeLag:
-    """The attitude loop as the path sees it: ArduCopter's identified loop (the slower of
-    roll and pitch), or, over the paper's modelled loop, the sliding surface's own first
-    order e' = -c e, critically damped at c, which is what ILSMC leaves of it."""
-    if isinstance(model, SecondOrderLoopModel):
-        axis = 0 if model.wn[0] <= model.wn[1] else 1
-        return AttitudeLag(model.wn[axis], model.zeta[axis])
-    return AttitudeLag(min(c[0], c[1]), 1.0)
-
-
-@dataclass
-class PathLearning:
-    """The run's path learner: the config, the attitude loop's lag, and the drag, which is
-    identified from the first pass learned from and kept for the run (the learning operator
-    must not change pass to pass, as the attitude model does not)."""
-
-    cfg: PathLearningConfig
-    lag: AttitudeLag
-    gravity: float
-    drag: DragFit | None = None
-    margin: PathMargin | None = None
-
-    def meta(self) -> dict[str, Any]:
-        assert self.drag is not None and self.margin is not None
-        return {
-            "drag": dataclasses.asdict(self.drag),
-            "margin": self.margin.value,
-            "lag": dataclasses.asdict(self.lag),
-        }
-
-    def restore(self, meta: Mapping[str, Any], dt: float) -> None:
-        """The drag a resumed run identified before (from its latest feedforward's meta)."""
-        d = meta.get("path", {}).get("drag")
-        if isinstance(d, dict):
-            self.drag = DragFit(
-                float(d["drag"]), (float(d["bias"][0]), float(d["bias"][1])),
-                float(d["r2"]), int(d["samples"]), float(d["peak_speed"]),
-            )  # fmt: skip
-            self.margin = path_margin(self.cfg, self.lag, self.drag.drag, dt)
-
-    def next(self, log: IterationLog) -> PathCorrection:
-        """The correction for the pass after ``log``'s; PathRefusedError when it cannot be
-        learned safely (too slow to show drag, a margin over 1)."""
-        planned = log.planned_path()
-        track = log.path_track
-        if planned is None or track is None:
-            raise LearningError(f"{log.path}: no planned path or /ilc/path channel to learn from")
-        ref = log.reference()[0]
-        n, dt = ref.n, ref.dt
-        _, vel, valid = grid_of(track.k, track.position, track.velocity, n)
-        flown = log.feedforward
-        corr = (
-            PathCorrection.zeros(n)
-            if flown.path_accel is None or flown.path_climb is None
-            else PathCorrection(np.array(flown.path_accel), np.array(flown.path_climb))
-        )
-        if self.drag is None:
-            x1, _, att_valid = log.pass_grid()
-            fit = identify_drag(x1, vel, valid & att_valid, dt, self.gravity)
-            if fit.peak_speed < self.cfg.min_speed:
-                raise PathRefusedError(
-                    f"the path cannot be learned: the pass flew at most {fit.peak_speed:.2f} "
-                    f"m/s (< path.min_speed {self.cfg.min_speed:g}), too slow to identify "
-                    "drag; set fly.learn_path: false to learn the attitude only"
-                )
-            if fit.drag < 0.0:
-                raise PathRefusedError(
-                    f"the path cannot be learned: {fit.summary()} is not a drag "
-                    "(negative); set fly.learn_path: false to learn the attitude only"
-                )
-            margin = path_margin(self.cfg, self.lag, fit.drag, dt)
-            if not margin.ok:
-                raise PathRefusedError(f"refusing to learn the path: {margin.message}")
-            self.drag, self.margin = fit, margin
-        return next_path_correction(
-            corr, planned_velocity(planned[0], dt), vel, valid, self.drag.drag, self.cfg, dt
-        )
 
 
 def pass_metrics(mission: MissionReference, data: PassData) -> TrackingMetrics:

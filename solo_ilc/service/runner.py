@@ -35,6 +35,7 @@ from solo_ilc.control.identification import IdentificationError
 from solo_ilc.control.ilsmc import IlsmcGains
 from solo_ilc.control.inner_model import InnerLoopModel
 from solo_ilc.control.iteration import IlsmcLearner
+from solo_ilc.control.path_learning import PathRefusedError, attitude_lag
 from solo_ilc.link.copter_modes import GUIDED, mode_number
 from solo_ilc.link.errors import SigningKeyError
 from solo_ilc.link.signing import load_key_file
@@ -51,6 +52,7 @@ from solo_ilc.log import (
     save_feedforward,
 )
 from solo_ilc.log.learning_record import model_from_mapping
+from solo_ilc.log.path_record import PathLearning
 from solo_ilc.mission import (
     MissionLimits,
     MissionReference,
@@ -69,9 +71,6 @@ from solo_ilc.service.inner_loop import (
     rates_for,
 )
 from solo_ilc.service.learning_step import (
-    PathLearning,
-    PathRefusedError,
-    attitude_lag,
     first_pass_itae,
     learn_from_log,
     pass_errors_deg,
@@ -200,9 +199,10 @@ def _open_run_dir(
     diffs = run_dir.check_mission(
         stored, mission.name, mission.source, mission.source_sha256, cfg.controller.dt
     )
-    diffs += run_dir.mapping_differences(
-        "config", stored.learning_config, run_dir.learning_config(to_mapping(cfg))
-    )
+    now = run_dir.learning_config(to_mapping(cfg))
+    if "path" not in stored.learning_config:
+        del now["path"]  # a run from before path learning: its path learns from here on
+    diffs += run_dir.mapping_differences("config", stored.learning_config, now)
     run_dir.refuse(rdir, diffs)
     # a damaged store is refused before the simulator starts and writes beside it; whether
     # it fits the reference is checked once the vehicle's heading anchors the reference

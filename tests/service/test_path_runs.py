@@ -17,6 +17,7 @@ from sitl.scenario import load_scenario
 from solo_ilc.control.path_metrics import grid_of
 from solo_ilc.log import load_feedforward, read_iteration_log
 from solo_ilc.mission import MissionLimits, load_mission
+from solo_ilc.replay.mcap_replay import replay_mcap
 from solo_ilc.service.run_report import RunReport
 
 pytestmark = pytest.mark.slow
@@ -110,6 +111,10 @@ def test_each_pass_log_has_the_planned_and_flown_path_and_the_reference_it_flew(
             np.testing.assert_array_equal(ref.x1d, expected.reference.x1d)
         meta = log.meta("solo_ilc.mission")
         assert meta["run_reference_sha256"] == mission.digest
+        # replay of the log computes the stored file to the byte, path correction included
+        replayed = replay_mcap([p.log]).feedforward
+        assert replayed.path_accel is not None
+        assert replayed.to_bytes() == Path(p.learned or "").read_bytes()
 
 
 def test_with_learn_path_off_the_attitude_learns_and_the_path_stays_where_it_was(
