@@ -529,7 +529,11 @@ class Run:
         if self.baseline is None:
             self.baseline = (r.iteration, total)
         first, base = self.baseline
-        if first != r.iteration and total > fly_cfg.divergence_ratio * base:
+        if (
+            first != r.iteration
+            and total > fly_cfg.divergence_ratio * base
+            and total > fly_cfg.divergence_floor
+        ):
             lost = r.missing / max(1, r.samples + r.missing)
             return RunStoppedError(
                 f"learning diverges: pass {r.iteration}'s ITAE {total:.4g} deg s^2 is "

@@ -134,6 +134,15 @@ class FlyConfig:
             "times the first pass's: learning made it worse",
         ),
     )
+    divergence_floor: float = field(
+        default=0.05,
+        metadata=spec(
+            ge=0,
+            doc="deg s^2: a pass whose total ITAE is below this is not judged by the ratio "
+            "(over the paper's modelled loop a waypoint pass 0 tracks to 0.0002, where a "
+            "learned path correction's new reference moves the ratio by 4x)",
+        ),
+    )
     learn_aborted: bool = field(
         default=False, metadata=spec(doc="learn from aborted passes too (their flown part)")
     )

@@ -117,6 +117,14 @@ def good_arrays() -> dict[str, np.ndarray]:
         ({"format": np.array("something else")}, "format", "expected 'solo-ilc feedforward v1'"),
         ({"meta_json": np.array("{not json")}, "meta_json", "not JSON"),
         ({"reference_sha256": None}, "reference_sha256", "array missing"),
+        ({"path_accel": np.zeros((10, 2))}, "path_accel", "come together"),
+        ({"path_accel": np.zeros((10, 3)), "path_climb": np.zeros(10)}, "path_accel", "(10, 2)"),
+        ({"path_accel": np.zeros((10, 2)), "path_climb": np.zeros(9)}, "path_climb", "(10,)"),
+        (
+            {"path_accel": np.full((10, 2), np.nan), "path_climb": np.zeros(10)},
+            "path_accel",
+            "finite",
+        ),
     ],
 )
 def test_a_malformed_file_is_refused_naming_the_array(
@@ -251,28 +259,3 @@ def test_a_path_correction_travels_with_the_attitude_term_in_one_file(tmp_path: 
     np.testing.assert_array_equal(back.path_accel, accel)
     np.testing.assert_array_equal(back.path_climb, climb)
     assert learned(1).path_accel is None  # a run that does not learn its path: none
-
-
-@pytest.mark.parametrize(
-    ("change", "key", "message"),
-    [
-        ({"path_accel": np.zeros((10, 2))}, "path_accel", "come together"),
-        ({"path_accel": np.zeros((10, 3)), "path_climb": np.zeros(10)}, "path_accel", "(10, 2)"),
-        ({"path_accel": np.zeros((10, 2)), "path_climb": np.zeros(9)}, "path_climb", "(10,)"),
-        (
-            {"path_accel": np.full((10, 2), np.nan), "path_climb": np.zeros(10)},
-            "path_accel",
-            "finite",
-        ),
-    ],
-)
-def test_a_malformed_path_correction_is_refused_naming_the_array(
-    tmp_path: Path, change: dict[str, np.ndarray], key: str, message: str
-) -> None:
-    arrays = {**good_arrays(), **change}
-    path = tmp_path / "feedforward-0001.npz"
-    path.write_bytes(npz_bytes(arrays))
-    with pytest.raises(FeedforwardError) as err:
-        load_feedforward(path)
-    assert str(err.value).startswith(f"{path}: {key}: "), str(err.value)
-    assert message in str(err.value)

@@ -9,16 +9,19 @@ import itertools
 import json
 from pathlib import Path
 
+import matplotlib.image
 import numpy as np
 import pytest
 from service_harness import fly_run, options
 
 from sitl.scenario import load_scenario
+from solo_ilc.cli import main
 from solo_ilc.control.path_metrics import grid_of
 from solo_ilc.log import load_feedforward, read_iteration_log
 from solo_ilc.mission import MissionLimits, load_mission
 from solo_ilc.replay.mcap_replay import replay_mcap
 from solo_ilc.service.run_report import RunReport
+from tests.report.test_browser import probe
 
 pytestmark = pytest.mark.slow
 REPO = Path(__file__).resolve().parents[2]
@@ -173,3 +176,21 @@ def test_a_pass_blown_off_its_path_ends_at_once_and_is_not_learned_from(tmp_path
     assert aborts and aborts[0].data["end"] == "strayed"
     assert log.outcome is not None and log.outcome["outcome"] == "aborted"
     assert dataclasses.asdict(p)["path"] == p.path
+
+
+def test_the_reports_ground_track_renders_in_headless_chromium(
+    learned: RunReport, tmp_path: Path
+) -> None:
+    out = tmp_path / "report"
+    assert main(["report", str(learned.run_dir), "--out", str(out), "--json"]) == 0
+    page = out / "report.html"
+    text = page.read_text(encoding="utf-8")
+    assert "<h2>Path</h2>" in text and "ground track" in text and "path rms (m)" in text
+    seen = probe(page, tmp_path / "profile")
+    # a figure per pass, the ITAE per pass and the ground track, all decoded, no errors
+    assert seen == {"errors": [], "images": PASSES + 2, "broken": 0}
+    img = matplotlib.image.imread(out / "path.png")[:, :, :3]
+    half = img.shape[1] // 2
+    for panel in (img[:, :half], img[:, half:]):  # the track and the errors both drawn
+        coloured = np.any(np.abs(panel - panel.mean(axis=2, keepdims=True)) > 0.1, axis=2)
+        assert np.mean(coloured) > 0.005
