@@ -43,6 +43,9 @@ class FirmwareProfile:
     signing: bool
     stream_rate_max: float  # Hz a REQUEST_DATA_STREAM rate can reach
     refused_disarm: int  # COMMAND_ACK result when it will not disarm a flying copter
+    # SYS_STATUS's MAV_SYS_STATUS_PREARM_CHECK bit and MAV_CMD_RUN_PREARM_CHECKS (4.x);
+    # 3.3 says why only when an arm is refused (or in its periodic "PreArm:" texts)
+    prearm_status: bool
 
 
 def _version(major: int, minor: int, patch: int) -> int:
@@ -79,6 +82,7 @@ ARDUCOPTER_4 = FirmwareProfile(
     signing=True,
     stream_rate_max=400.0,
     refused_disarm=_M.MAV_RESULT_FAILED,
+    prearm_status=True,
 )
 
 SOLO_33 = FirmwareProfile(
@@ -95,6 +99,7 @@ SOLO_33 = FirmwareProfile(
     signing=False,
     stream_rate_max=50.0,
     refused_disarm=_M.MAV_RESULT_UNSUPPORTED,  # its COMMAND_LONG case falls through
+    prearm_status=False,
 )
 
 PROFILES = {p.name: p for p in (ARDUCOPTER_4, SOLO_33)}

@@ -129,6 +129,28 @@ class FaultConfig:
 
 
 @dataclass(frozen=True)
+class BootConfig:
+    """ArduCopter's start-up (sitl.vehicle.boot): arming is refused until it is over."""
+
+    ready_s: float = field(
+        default=0.0,
+        metadata=spec(
+            ge=0,
+            le=600,
+            doc="s of vehicle time from boot until the EKF uses GPS and home is set "
+            "(ArduCopter's SITL: about 25 s); 0: ready at once",
+        ),
+    )
+    throttle_high: bool = field(
+        default=False, metadata=spec(doc="the pilot holds the throttle up: arming is refused")
+    )
+    safety_switch: bool = field(
+        default=False,
+        metadata=spec(doc="the hardware safety switch was never pushed: pre-arm fails"),
+    )
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One simulated world. ``params`` override parameter defaults (ArduCopter names)."""
 
@@ -141,6 +163,7 @@ class Scenario:
     gusts: GustConfig | None = None
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     faults: FaultConfig = field(default_factory=FaultConfig)
+    boot: BootConfig = field(default_factory=BootConfig)
     params: dict[str, float] = field(default_factory=dict)
 
 

@@ -77,6 +77,8 @@ class Commands:
             table[M.MAV_CMD_REQUEST_PROTOCOL_VERSION] = self.protocol_version
             table[M.MAV_CMD_DO_FLIGHTTERMINATION] = self.flight_termination
             table[M.MAV_CMD_DO_REPOSITION] = self.reposition
+        if fw.prearm_status:
+            table[M.MAV_CMD_RUN_PREARM_CHECKS] = self.run_prearm_checks
         self.table = table
         self.replies: list[Message] = []
         self.int_commands = set(table) if fw.mission_int else {M.MAV_CMD_DO_SET_ROI}
@@ -180,8 +182,10 @@ class Commands:
 
     def set_home(self, c: Command) -> int:
         v = self.face.vehicle
+        if not v.boot.position_ok(v.time_us):
+            return results.FAILED  # Copter::set_home: no EKF origin yet
         if c.params[0] == 1.0:
-            v.home = v.location()
+            v.set_home(v.location())
         elif not all(math.isfinite(p) for p in c.params[4:]):
             self.refuse("Set home: location invalid")
             return results.FAILED
@@ -193,8 +197,7 @@ class Commands:
             if not (valid and abs(c.params[6]) <= LOCATION_ALT_MAX_M):
                 self.refuse("Set home: location invalid")
                 return results.FAILED
-            v.home = Location(lat, lon, c.params[6])
-        v.home_changed = True
+            v.set_home(Location(lat, lon, c.params[6]))
         return results.ACCEPTED
 
     def change_speed(self, c: Command) -> int:
@@ -241,11 +244,26 @@ class Commands:
         builder = self.face.telemetry.builders.get(msg_id)
         if builder is None:
             return results.FAILED
-        self.replies.append(builder())
+        msg = builder()
+        if msg is not None:  # HOME_POSITION before home is set: accepted, nothing sent
+            self.replies.append(msg)
         return results.ACCEPTED
 
     def get_home_position(self, c: Command) -> int:
-        self.replies.append(self.face.telemetry.home_position())
+        msg = self.face.telemetry.home_position()
+        if msg is None:
+            return results.FAILED
+        self.replies.append(msg)
+        return results.ACCEPTED
+
+    def run_prearm_checks(self, c: Command) -> int:
+        """GCS_MAVLINK::handle_command_run_prearm_checks: the failing checks as STATUSTEXT,
+        queued for the next telemetry slot as ArduPilot's are."""
+        v = self.face.vehicle
+        if v.armed:
+            return results.TEMPORARILY_REJECTED
+        for text in v.prearm_failures():
+            v.text(M.MAV_SEVERITY_CRITICAL, f"PreArm: {text}")
         return results.ACCEPTED
 
     def protocol_version(self, c: Command) -> int:

@@ -196,7 +196,7 @@ class VehicleFace:
             v.mission_events.clear()
         if v.home_changed:
             v.home_changed = False
-            out.all(tel.home_position())
+            out.all(tel.home_position())  # Copter::set_home sends it to every GCS
         self.missions.update(now_us)
         sample = False
         built: dict[int, Message] = {}
@@ -213,6 +213,8 @@ class VehicleFace:
                 msg = built.get(msg_id)
                 if msg is None:
                     msg = built[msg_id] = tel.builders[msg_id]()
+                    if msg is None:  # HOME_POSITION before home is set
+                        continue
                 out.to(link, msg)
                 if msg_id == _ATTITUDE:
                     sample = True

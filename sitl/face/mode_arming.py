@@ -57,15 +57,14 @@ class ModeArming:
     def arm_disarm(self, param1: float, param2: float) -> int:
         """GCS_MAVLINK::handle_command_component_arm_disarm (3.3: its COMMAND_LONG case)."""
         if param1 == 1.0:
-            reason = self.v.try_arm(force=param2 == FORCE_ARM)
-            if reason is not None:
+            reasons = self.v.try_arm(force=param2 == FORCE_ARM)
+            for reason in reasons:
                 self.refuse(reason)
-                return results.FAILED
-            return results.ACCEPTED
+            return results.FAILED if reasons else results.ACCEPTED
         if param1 == 0.0:
-            reason = self.v.try_disarm(force=param2 == FORCE_DISARM)
-            if reason is not None:
-                self.refuse(reason)
+            refused = self.v.try_disarm(force=param2 == FORCE_DISARM)
+            if refused is not None:
+                self.refuse(refused)
                 return self.fw.refused_disarm
             return results.ACCEPTED
         return results.UNSUPPORTED

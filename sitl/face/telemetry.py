@@ -41,8 +41,9 @@ _SENSORS = (
     | M.MAV_SYS_STATUS_AHRS
     | M.MAV_SYS_STATUS_SENSOR_BATTERY
 )
+# ArduPilot reports its pre-arm state in SYS_STATUS (GCS_MAVLINK::send_sys_status)
+_PREARM = M.MAV_SYS_STATUS_PREARM_CHECK
 _BATTERY_MV = 16200
-_FIX_3D = M.GPS_FIX_TYPE_3D_FIX
 
 
 def _cdeg_heading(yaw: float) -> int:
@@ -72,6 +73,7 @@ class Telemetry:
             M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: self.extended_sys_state,
             M.MAVLINK_MSG_ID_SYSTEM_TIME: self.system_time,
             M.MAVLINK_MSG_ID_HOME_POSITION: self.home_position,
+            M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: self.ekf_status_report,
             M.MAVLINK_MSG_ID_MISSION_CURRENT: self.mission_current,
             M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.autopilot_version,
         }
@@ -149,18 +151,28 @@ class Telemetry:
         vn, ve = v.vel_ne
         speed = math.hypot(vn, ve)
         cog = round(math.degrees(math.atan2(ve, vn)) * 100.0) % 36000 if speed > 0.2 else 0
+        fix = v.boot.gps_fix(v.time_us)
+        locked = fix >= M.GPS_FIX_TYPE_3D_FIX
         return M.MAVLink_gps_raw_int_message(
             v.time_us,
-            _FIX_3D,
-            loc.lat_e7,
-            loc.lon_e7,
-            round(loc.alt * 1000.0),
-            70,
-            110,
+            fix,
+            loc.lat_e7 if locked else 0,
+            loc.lon_e7 if locked else 0,
+            round(loc.alt * 1000.0) if locked else 0,
+            70 if locked else 9999,
+            110 if locked else 9999,
             round(speed * 100.0),
             cog,
-            14,
+            14 if locked else 0,
         )
+
+    def ekf_status_report(self) -> Message:
+        """EKF_STATUS_REPORT as EKF3 fills it in: its flags follow the boot, the variances
+        are a settled filter's."""
+        v = self.v
+        flags = v.boot.ekf_flags(v.time_us)
+        var = 0.02 if flags & M.EKF_ATTITUDE else 0.0
+        return M.MAVLink_ekf_status_report_message(flags, var, var, var, var, 0.0, 0.0)
 
     def vfr_hud(self) -> Message:
         v = self.v
@@ -171,11 +183,20 @@ class Telemetry:
         )
 
     def sys_status(self) -> Message:
-        current = round((0.5 + 30.0 * self.v.throttle) * 100.0)  # cA
+        v = self.v
+        current = round((0.5 + 30.0 * v.throttle) * 100.0)  # cA
+        present = _SENSORS | _PREARM if self.fw.prearm_status else _SENSORS
+        health = present
+        if not v.boot.attitude_valid(v.time_us):
+            health &= ~M.MAV_SYS_STATUS_AHRS
+        if v.boot.gps_fix(v.time_us) < M.GPS_FIX_TYPE_3D_FIX:
+            health &= ~M.MAV_SYS_STATUS_SENSOR_GPS
+        if v.prearm_failures():
+            health &= ~_PREARM  # (a no-op where the firmware does not report it)
         return M.MAVLink_sys_status_message(
-            _SENSORS,
-            _SENSORS,
-            _SENSORS,
+            present,
+            present,
+            health,
             150,
             _BATTERY_MV,
             current,
@@ -204,8 +225,11 @@ class Telemetry:
         unix_us = int((self.unix_at_boot + self.v.time_us * 1e-6) * 1e6)
         return M.MAVLink_system_time_message(unix_us, self.time_boot_ms)
 
-    def home_position(self) -> Message:
+    def home_position(self) -> Message | None:
+        """None until home is set: ArduPilot sends no HOME_POSITION before."""
         v = self.v
+        if not v.home_set:
+            return None
         h = v.home
         n, e = v.origin.ne_to(h)
         return M.MAVLink_home_position_message(

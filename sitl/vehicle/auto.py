@@ -27,6 +27,7 @@ _C = mavlink
 class Auto(Mode):
     number, name = mavlink.COPTER_MODE_AUTO, "AUTO"
     armable = False
+    requires_position = True
 
     def __init__(self) -> None:
         self.takeoff = Takeoff()

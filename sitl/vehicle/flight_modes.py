@@ -32,6 +32,7 @@ class Mode:
     armable = True  # Mode::allows_arming
     user_takeoff = False  # Mode::has_user_takeoff
     guided = False  # in_guided_mode(): SET_ATTITUDE_TARGET is honoured
+    requires_position = False  # Mode::requires_position: arming waits for the EKF's
 
     def enter(self, v: Vehicle) -> str | None:
         """Start the mode; a returned string is the reason it refused."""
@@ -128,6 +129,7 @@ class AltHold(_UserTakeoff):
 
 class Loiter(_UserTakeoff):
     number, name = mavlink.COPTER_MODE_LOITER, "LOITER"
+    requires_position = True
     decel = _LOITER_DECEL
 
     def enter(self, v: Vehicle) -> str | None:
@@ -191,6 +193,7 @@ def land_run(v: Vehicle, dt: float, yaw: float) -> None:
 class Rtl(Mode):
     number, name = mavlink.COPTER_MODE_RTL, "RTL"
     armable = False
+    requires_position = True
 
     def enter(self, v: Vehicle) -> str | None:
         p = v.params
@@ -236,6 +239,7 @@ class Guided(Mode):
     number, name = mavlink.COPTER_MODE_GUIDED, "GUIDED"
     user_takeoff = True
     guided = True
+    requires_position = True
 
     def __init__(self) -> None:
         self.takeoff = Takeoff()
@@ -408,6 +412,7 @@ class Guided(Mode):
 class GuidedNoGps(Guided):
     number, name = mavlink.COPTER_MODE_GUIDED_NOGPS, "GUIDED_NOGPS"
     user_takeoff = False
+    requires_position = False
 
     def enter(self, v: Vehicle) -> str | None:
         self.angle_start(v)

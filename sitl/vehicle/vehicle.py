@@ -22,6 +22,7 @@ from sitl.params import ParamStore
 from sitl.scenario import Scenario
 from sitl.vehicle.airframe import Airframe
 from sitl.vehicle.auto import Auto
+from sitl.vehicle.boot import Boot
 from sitl.vehicle.flight_modes import (
     AltHold,
     Brake,
@@ -78,9 +79,12 @@ class Vehicle:
             vc.inertia[2] / mismatch[2],
         )
         h = scenario.home
+        self.boot = Boot(scenario.boot)
         self.origin = Location(h.lat, h.lon, h.alt)
-        self.home = self.origin
-        self.home_changed = True
+        self.home = self.origin  # where home will be; HOME_POSITION waits for home_set
+        self.home_set = self.boot.position_ok(0)
+        self.home_changed = self.home_set
+        self._boot_done = self.home_set
         self.time_us = 0
         self.armed = False
         self.auto_armed = False
@@ -330,25 +334,51 @@ class Vehicle:
 
     # ---- commands -----------------------------------------------------------------------
 
-    def try_arm(self, force: bool) -> str | None:
-        """Arm as ArduCopter would; returns the STATUSTEXT of a refusal."""
+    def prearm_failures(self) -> list[str]:
+        """The pre-arm checks failing now, in this mode (none once armed, as ArduCopter)."""
         if self.armed:
-            return None
+            return []
+        return self.boot.prearm_failures(
+            self.time_us, requires_position=self.mode.requires_position
+        )
+
+    def try_arm(self, force: bool) -> list[str]:
+        """Arm as ArduCopter would (AP_Arming::arm); the STATUSTEXTs of a refusal, or none.
+
+        Every failing pre-arm check is reported, each as its own "Arm: ..." text; a forced
+        arm still runs the mandatory checks (the position a mode needs)."""
+        if self.armed:
+            return []
+        needs_position = self.mode.requires_position
+        if force:
+            failing = self.boot.mandatory_failures(self.time_us, requires_position=needs_position)
+        else:
+            failing = self.prearm_failures()
+        if failing:
+            return [f"Arm: {text}" for text in failing]
         if not self.mode.armable:
-            return "Arm: Mode not armable"
+            return ["Arm: Mode not armable"]
         tilt = math.degrees(
             math.acos(max(-1.0, min(1.0, math.cos(self.y1[0]) * math.cos(self.y1[1]))))
         )
         if not force and tilt * 100.0 > self.params["ANGLE_MAX"]:
-            return "Arm: Leaning"
+            return ["Arm: Leaning"]
+        if not force:
+            failing = self.boot.arm_failures(gcs_guided=self.guided_mode() is not None)
+            if failing:
+                return [f"Arm: {text}" for text in failing]
         self.armed = True
         self.auto_armed = False
         self._idle_since = None
         if self.land_complete:
-            self.home = self.location()
-            self.home_changed = True
+            self.set_home(self.location())
         self.text(mavlink.MAV_SEVERITY_INFO, "Arming motors")
-        return None
+        return []
+
+    def set_home(self, home: Location) -> None:
+        self.home = home
+        self.home_set = True
+        self.home_changed = True
 
     def try_disarm(self, force: bool) -> str | None:
         if not self.armed:
@@ -463,6 +493,23 @@ class Vehicle:
         af.step(torque, self.disturbance.torque(self.time_us), thrust)
         self.time_us += self.tick_us
         self._landing_checks()
+        if not self._boot_done or not self.armed:
+            self._boot_checks()
+
+    def _boot_checks(self) -> None:
+        """The start-up's milestones as they pass, home once the EKF knows where it is, and
+        the failing pre-arm checks every 30 s while disarmed (AP_Arming::update)."""
+        now, boot = self.time_us, self.boot
+        if not self._boot_done:
+            for text in boot.milestones(now):
+                self.text(mavlink.MAV_SEVERITY_INFO, text)
+            if boot.position_ok(now):
+                self._boot_done = True
+                if not self.home_set:
+                    self.set_home(self.location())
+        if not self.armed and boot.display_due(now):
+            for text in self.prearm_failures():
+                self.text(mavlink.MAV_SEVERITY_CRITICAL, f"PreArm: {text}")
 
     def _relax(self) -> None:
         if self._paper is not None:

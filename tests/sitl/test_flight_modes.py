@@ -37,7 +37,7 @@ def hold_attitude(
 def airborne(inner_loop: str = "arducopter", alt: float = 10.0) -> Vehicle:
     v = Simulation(SimOptions(inner_loop=inner_loop)).vehicle
     assert v.try_set_mode(M.COPTER_MODE_GUIDED) is None
-    assert v.try_arm(force=False) is None
+    assert v.try_arm(force=False) == []
     assert v.try_takeoff(alt) is None
     fly(v, 8.0)
     assert abs(v.alt - alt) < 0.3 and not v.land_complete
@@ -66,7 +66,7 @@ def test_brake_stops_a_moving_vehicle() -> None:
     fly(v, 6.0)
     assert math.hypot(*v.vel_ne) < 0.2
     # stopped within the braking distance at 7.5 m/s^2, give or take the tilt-up
-    assert v.try_arm(force=False) is None  # already armed: a no-op
+    assert v.try_arm(force=False) == []  # already armed: a no-op
 
 
 def test_rtl_climbs_returns_and_lands_at_home() -> None:
@@ -90,7 +90,7 @@ def test_rtl_climbs_returns_and_lands_at_home() -> None:
 def test_guided_nogps_takes_off_on_a_climb_demand_and_refuses_user_takeoff() -> None:
     v = Simulation(SimOptions()).vehicle
     assert v.try_set_mode(M.COPTER_MODE_GUIDED_NOGPS) is None
-    assert v.try_arm(force=False) is None
+    assert v.try_arm(force=False) == []
     assert v.try_takeoff(5.0) is not None
     hold_attitude(v, 2.0, (0.0, 0.0, 0.0), climb=1.0)  # 1 m/s up
     assert 1.0 < v.alt < 2.5 and not v.land_complete
@@ -99,7 +99,7 @@ def test_guided_nogps_takes_off_on_a_climb_demand_and_refuses_user_takeoff() -> 
 def test_auto_disarm_after_disarm_delay_on_the_ground() -> None:
     v = Simulation(SimOptions()).vehicle
     assert v.try_set_mode(M.COPTER_MODE_GUIDED) is None
-    assert v.try_arm(force=False) is None
+    assert v.try_arm(force=False) == []
     fly(v, 9.5)
     assert v.armed
     fly(v, 1.0)
