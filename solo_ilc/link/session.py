@@ -51,6 +51,7 @@ from solo_ilc.link.mode_change import SetModeOp
 from solo_ilc.link.operations import Operation
 from solo_ilc.link.params import ParamReadOp, ParamSetOp, ParamValue
 from solo_ilc.link.position_targets import global_int_fields, local_ned_fields
+from solo_ilc.link.readiness import ReadinessTracker
 from solo_ilc.link.signing import SigningSetup
 from solo_ilc.link.statustext import StatusTextLog
 from solo_ilc.link.streams import RateMonitor, RateOp, RateReport, RateRequest, message_id
@@ -71,6 +72,7 @@ _SIGNING_REFUSALS = ("unsigned", "bad_signature", "replay", "stale_stream")
 _STREAM_COMMANDS = frozenset(
     {mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink2.MAV_CMD_REQUEST_MESSAGE}
 )
+_READINESS = frozenset({"SYS_STATUS", "EKF_STATUS_REPORT", "GPS_RAW_INT", "HOME_POSITION"})
 
 
 def _exclusive_keys(op: Operation) -> frozenset[object]:
@@ -110,6 +112,7 @@ class LinkSession:
         self.tracker = VehicleTracker(cfg.target_sysid, cfg.target_compid, cfg.heartbeat_timeout_s)
         self.rates = RateMonitor(cfg.rate_window_s, cfg.rate_settle_s, cfg.rate_tolerance, 0.0)
         self.statustext = StatusTextLog()
+        self.readiness = ReadinessTracker()  # can it arm? (SYS_STATUS, EKF, GPS, home)
         self.params: dict[str, ParamValue] = {}
         # the newest ATTITUDE by the vehicle's clock (a reordered older one does not replace
         # it: answers are judged stale against what the vehicle has already sent)
@@ -280,6 +283,8 @@ class LinkSession:
                 self._events.append(LocalPositionReceived(local))
         elif mtype == "GLOBAL_POSITION_INT":
             self._events.append(GlobalPositionReceived(global_position_sample(msg, now)))
+        elif mtype in _READINESS:
+            self.readiness.on_message(mtype, msg)
         elif mtype == "STATUSTEXT":
             line = self.statustext.add(msg, t)
             self._events.append(StatusTextReceived(line.severity, line.text, t))

@@ -30,6 +30,7 @@ DATA_STREAM_OF: dict[str, int] = {
     "GLOBAL_POSITION_INT": mavlink2.MAV_DATA_STREAM_POSITION,
     "LOCAL_POSITION_NED": mavlink2.MAV_DATA_STREAM_POSITION,
     "SYS_STATUS": mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS,
+    "GPS_RAW_INT": mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS,
 }
 
 Method = Literal["interval", "data_stream"]
