@@ -33,8 +33,15 @@ M = mavlink
 # ArduPilot displays failing pre-arm checks every PREARM_DISPLAY_PERIOD s (AP_Arming.cpp)
 PREARM_DISPLAY_US = 30_000_000
 # EKF_STATUS_REPORT flags (AP_NavEKF3_Outputs.cpp send_status_report) while aligned on
-# the ground without GPS (constant position mode), and once it navigates with GPS
-EKF_ALIGNED = M.EKF_ATTITUDE | M.EKF_VELOCITY_VERT | M.EKF_POS_VERT_ABS | M.EKF_CONST_POS_MODE
+# the ground without GPS (constant position mode: 0xa7, as ArduPilot's SITL reports), and
+# once it navigates with GPS
+EKF_ALIGNED = (
+    M.EKF_ATTITUDE
+    | M.EKF_VELOCITY_HORIZ
+    | M.EKF_VELOCITY_VERT
+    | M.EKF_POS_VERT_ABS
+    | M.EKF_CONST_POS_MODE
+)
 EKF_NAVIGATING = (
     M.EKF_ATTITUDE
     | M.EKF_VELOCITY_HORIZ

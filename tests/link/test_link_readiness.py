@@ -74,7 +74,7 @@ def test_the_tracker_follows_the_prearm_bit_the_ekf_the_gps_and_home() -> None:
         "EKF_STATUS_REPORT", M.MAVLink_ekf_status_report_message(M.EKF_UNINITIALIZED, 0, 0, 0, 0, 0)
     )
     assert tr.state.ekf_text == "EKF not aligned"
-    aligned = M.EKF_ATTITUDE | M.EKF_VELOCITY_VERT | M.EKF_POS_VERT_ABS | M.EKF_CONST_POS_MODE
+    aligned = 0xA7  # attitude, velocity, vertical position, constant position mode (SITL)
     tr.on_message("EKF_STATUS_REPORT", M.MAVLink_ekf_status_report_message(aligned, 0, 0, 0, 0, 0))
     assert tr.state.ekf_text == "EKF aligned, no position"
     gps = M.MAVLink_gps_raw_int_message(0, M.GPS_FIX_TYPE_NO_FIX, 0, 0, 0, 0, 0, 0, 0, 0)
@@ -82,7 +82,7 @@ def test_the_tracker_follows_the_prearm_bit_the_ekf_the_gps_and_home() -> None:
     assert tr.state.gps_text == "GPS no fix"
     gps.fix_type = M.GPS_FIX_TYPE_3D_FIX
     tr.on_message("GPS_RAW_INT", gps)
-    nav = aligned | M.EKF_VELOCITY_HORIZ | M.EKF_POS_HORIZ_ABS | M.EKF_PRED_POS_HORIZ_ABS
+    nav = (aligned & ~M.EKF_CONST_POS_MODE) | M.EKF_POS_HORIZ_ABS | M.EKF_PRED_POS_HORIZ_ABS
     tr.on_message("EKF_STATUS_REPORT", M.MAVLink_ekf_status_report_message(nav, 0, 0, 0, 0, 0))
     home = M.MAVLink_home_position_message(0, 0, 0, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0)
     tr.on_message("HOME_POSITION", home)
