@@ -51,6 +51,11 @@ safety:
   link_recovery_s: 10.0       # after a link loss, wait this long for the vehicle before giving up
   safe_mode: LOITER           # what the service commands when it ends a pass itself
 
+preflight:                    # a vehicle that is not ready yet (its start-up: IMU, EKF, GPS, home)
+  ready_timeout_s: 120.0      # mode change, arming and take-off wait this long for refusals that clear
+  retry_s: 2.0                # between asking again while the vehicle is not ready
+  status_rate_hz: 2.0         # SYS_STATUS, EKF_STATUS_REPORT, GPS_RAW_INT while waiting
+
 fly:
   pass_mode: GUIDED           # GUIDED: no mode change between the reset and the pass
   position_rate_hz: 10.0      # LOCAL/GLOBAL_POSITION streams for the reset

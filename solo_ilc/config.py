@@ -5,9 +5,9 @@ Sections: ``vehicle`` (the paper's Table 1 plus the Solo's motor limits), ``inne
 YAML), ``controller`` (Table 2 and the sample time). Theorem 1's conditions and the extra
 ones the proof leaves out are checked here, once, so nothing downstream has to.
 
-The service's sections (``link``, ``safety``, ``fly``, ``arducopter``) are defined by the
-link and the service (``solo_ilc.link.config``, ``solo_ilc.service.settings``) and are
-optional: a file without them gets their defaults.
+The service's sections (``link``, ``safety``, ``preflight``, ``fly``, ``arducopter``) are
+defined by the link and the service (``solo_ilc.link.config``, ``solo_ilc.service.settings``)
+and are optional: a file without them gets their defaults.
 """
 
 from __future__ import annotations
@@ -19,7 +19,12 @@ from pathlib import Path
 
 from solo_ilc.configio import from_mapping, load_yaml_file, spec
 from solo_ilc.link.config import LinkConfig
-from solo_ilc.service.settings import ArduCopterProfile, FlyConfig, SafetyConfig
+from solo_ilc.service.settings import (
+    ArduCopterProfile,
+    FlyConfig,
+    PreflightConfig,
+    SafetyConfig,
+)
 
 Vec3 = tuple[float, float, float]
 
@@ -147,6 +152,7 @@ class SoloConfig:
     controller: ControllerConfig
     link: LinkConfig = field(default_factory=LinkConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
+    preflight: PreflightConfig = field(default_factory=PreflightConfig)
     fly: FlyConfig = field(default_factory=FlyConfig)
     arducopter: ArduCopterProfile = field(default_factory=ArduCopterProfile)
 

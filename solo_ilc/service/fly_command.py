@@ -4,7 +4,8 @@ per pass), against a vehicle (``--connect``) or the bundled simulator (the defau
 Exit codes: 0 the run flew its passes (or met its TPI); 1 a pass ended the run early
 (someone took the vehicle, the link stayed down, a target was refused) or the link
 failed; 2 bad input (config, mission, run directory); 3 the vehicle or the gains were
-refused before learning; 130 interrupted (Ctrl-C, after ending the pass safely).
+refused before learning (a vehicle that says it will not arm, or is not ready within
+``preflight.ready_timeout_s``, too); 130 interrupted (Ctrl-C, after ending the pass safely).
 """
 
 from __future__ import annotations

@@ -1,5 +1,6 @@
 """Before anything flies: who the vehicle is, what its firmware can do, its attitude loop,
-and the streams a pass needs, measured.
+the streams a pass needs, measured, and those that say whether it is ready to arm
+(waited for in ``service.readiness``).
 
 Every refusal here happens on the ground (or before the first pass, if already airborne)
 and says why: a vehicle that is not an ArduCopter quad, firmware that cannot take attitude
@@ -15,7 +16,7 @@ from dataclasses import dataclass
 
 from solo_ilc.config import SoloConfig
 from solo_ilc.link.capabilities import Capabilities
-from solo_ilc.link.errors import CapabilityMissingError
+from solo_ilc.link.errors import CapabilityMissingError, LinkError
 from solo_ilc.link.streams import RateReport
 from solo_ilc.link.targets import TargetLimits
 from solo_ilc.link.vehicle import Vehicle
@@ -37,6 +38,9 @@ EXTRA_PARAMS: tuple[str, ...] = (
     "SIM_DT",
 )
 POSITION_STREAMS = ("LOCAL_POSITION_NED", "GLOBAL_POSITION_INT")
+# What the vehicle says of its readiness to arm (link.readiness); EKF_STATUS_REPORT only
+# by message interval: REQUEST_DATA_STREAM would move SYSTEM_TIME's rate with it
+STATUS_STREAMS = ("SYS_STATUS", "GPS_RAW_INT")
 
 
 class PreflightError(Exception):
@@ -120,6 +124,14 @@ async def preflight(
         )
     for name in POSITION_STREAMS:
         await v.request_rate(name, cfg.fly.position_rate_hz)
+    status: tuple[str, ...] = STATUS_STREAMS
+    if v.capabilities.set_message_interval:
+        status += ("EKF_STATUS_REPORT",)
+    for name in status:
+        try:
+            await v.request_rate(name, cfg.preflight.status_rate_hz)
+        except LinkError as exc:  # the arm refusals still say why
+            warnings.append(f"{name} not streamed: {exc}")
     dt = cfg.controller.dt
     await v.request_attitude(dt)
     await v.sleep(cfg.fly.rate_check_s)

@@ -72,6 +72,7 @@ from solo_ilc.service.pass_loop import EndKind, PassData, PassEnd, PassFlight, P
 from solo_ilc.service.plots import learning_plot
 from solo_ilc.service.preflight import PreflightError, VehicleFacts, preflight
 from solo_ilc.service.progress import ProgressBar, TableRow, header, row
+from solo_ilc.service.readiness import ReadyWait
 from solo_ilc.service.recorder import Recorder
 from solo_ilc.service.reset import Reset, ResetAbortedError, StartPoint
 from solo_ilc.service.run_report import Console, PassReport, RunReport
@@ -340,17 +341,19 @@ class Run:
         v, fly_cfg = self.v, self.cfg.fly
         st = v.status
         alt = fly_cfg.takeoff_altitude or self.mission.start.altitude
+        # a vehicle just booted is not ready for a while: wait as a pilot would
+        ready = ReadyWait(v, self.cfg.preflight, self.console)
         if st is not None and st.armed and v.relative_altitude() > 0.5:
             self.console.say(f"airborne at {v.relative_altitude():.1f} m in {st.mode}")
             if st.custom_mode != GUIDED:
-                await v.set_mode("GUIDED")
+                await ready.set_mode("GUIDED")
             return
-        await v.set_mode("GUIDED")
-        await v.arm()
+        await ready.set_mode("GUIDED")
+        await ready.arm()
         self.console.say(f"taking off to {alt:g} m")
         # A lost ack is not resent once HEARTBEAT shows the vehicle off the ground
-        # (link.commands.TakeoffOp): a refusal here is a real one.
-        await v.takeoff(alt, wait=False)
+        # (link.commands.TakeoffOp): a refusal here is a real one, unless it clears.
+        await ready.takeoff(alt)
         await v.wait_for(
             lambda: abs(v.relative_altitude() - alt) <= 0.3,
             fly_cfg.takeoff_timeout_s,

@@ -1,4 +1,5 @@
-"""The service's sections of ``config/solo.yaml``: ``safety``, ``fly`` and ``arducopter``.
+"""The service's sections of ``config/solo.yaml``: ``safety``, ``preflight``, ``fly`` and
+``arducopter``.
 
 ``SoloConfig`` (``solo_ilc.config``) carries them next to ``link`` (``LinkConfig``), so one
 file holds everything and a mistyped key is refused at load with the file and the key.
@@ -71,6 +72,30 @@ class SafetyConfig:
                     mode_number(name)
                 except ValueError as exc:
                     raise ValueError(f"{key}: {exc}") from None
+
+
+@dataclass(frozen=True)
+class PreflightConfig:
+    """Waiting for a vehicle that is not ready to arm yet (its start-up: IMU, EKF, GPS,
+    home), as a pilot does: arm once it can, give up only after ``ready_timeout_s``."""
+
+    ready_timeout_s: float = field(
+        default=120.0,
+        metadata=spec(
+            gt=0,
+            le=3600,
+            doc="how long mode change, arming and take-off wait for refusals that clear "
+            "by themselves (ArduCopter's SITL needs about 25 s after boot)",
+        ),
+    )
+    retry_s: float = field(
+        default=2.0,
+        metadata=spec(gt=0, le=60, doc="between asking the vehicle again while it is not ready"),
+    )
+    status_rate_hz: float = field(
+        default=2.0,
+        metadata=spec(gt=0, le=50, doc="SYS_STATUS, EKF_STATUS_REPORT and GPS_RAW_INT, Hz"),
+    )
 
 
 @dataclass(frozen=True)

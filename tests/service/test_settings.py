@@ -41,6 +41,9 @@ def _with(tmp_path: Path, old: str, new: str) -> Path:
         ("  rates: difference", "  rates: gyro", "arducopter.rates", "one of"),
         ("  heartbeat_timeout_s: 3.0", "  heartbeat_timout_s: 3.0", "link.heartbeat_timout_s",
          "unknown key"),
+        ("  ready_timeout_s: 120.0", "  ready_timeout_s: 0.0", "preflight.ready_timeout_s",
+         "must be > 0"),
+        ("  retry_s: 2.0", "  retry_s: fast", "preflight.retry_s", "number"),
     ],
 )  # fmt: skip
 def test_a_bad_value_names_the_file_and_the_key(
