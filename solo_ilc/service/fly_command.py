@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 from solo_ilc.config import DEFAULT_CONFIG, REPO_ROOT
 
 if TYPE_CHECKING:
+    from solo_ilc.service.run_report import RunReport
     from solo_ilc.service.runner import FlyOptions
 
 DEFAULT_MISSION = REPO_ROOT / "missions" / "solo-sine.yaml"
@@ -105,8 +106,22 @@ def options_from(args: argparse.Namespace) -> FlyOptions:
 
 def execute(options: FlyOptions, json_output: bool, name: str = "fly") -> int:
     """Fly ``options``; the report on stdout (a table, or JSON); the exit code."""
-    import asyncio  # noqa: PLC0415
     import json  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+
+    code, report = fly_report(options, json_output, name)
+    if report is not None and json_output:
+        json.dump(report.as_json(), sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    return code
+
+
+def fly_report(
+    options: FlyOptions, json_output: bool, name: str = "fly"
+) -> tuple[int, RunReport | None]:
+    """Fly ``options``, the words on the console; (exit code, the run's report or None
+    when it was refused or could not start)."""
+    import asyncio  # noqa: PLC0415
     import sys  # noqa: PLC0415
 
     from solo_ilc.link.errors import LinkError  # noqa: PLC0415
@@ -118,21 +133,18 @@ def execute(options: FlyOptions, json_output: bool, name: str = "fly") -> int:
 
     if options.iterations < 1:
         print(f"solo-ilc {name}: --iterations must be >= 1", file=sys.stderr)
-        return 2
+        return 2, None
     console = Console(json_output=json_output, progress=options.progress and stderr_is_terminal())
     try:
         report = asyncio.run(fly(options, console))
     except PreflightError as exc:
         print(f"solo-ilc {name}: refused: {exc}", file=sys.stderr)
-        return EXIT_REFUSED
+        return EXIT_REFUSED, None
     except (LinkError, SimulatorError) as exc:
         print(f"solo-ilc {name}: {exc}", file=sys.stderr)
-        return 1
-    if json_output:
-        json.dump(report.as_json(), sys.stdout, indent=1)
-        sys.stdout.write("\n")
+        return 1, None
     console.say(f"run {report.run_dir}: {report.stopped}")
-    return report.exit_code
+    return report.exit_code, report
 
 
 def run(args: argparse.Namespace) -> int:
