@@ -21,6 +21,14 @@ def add_flight_arguments(p: argparse.ArgumentParser) -> None:
     where.add_argument(
         "--mode", metavar="NAME[:N]", help="the pass is the (N-th) stretch flown in this mode"
     )
+    g.add_argument(
+        "--segment",
+        "--boot",
+        type=int,
+        metavar="N",
+        help="the pass is in this segment of the log (its clock restarts or jumps between "
+        "segments; --list shows them); default: the one the window or mode falls in",
+    )
     g.add_argument("--mission", type=Path, help="learn against this mission's reference")
     g.add_argument("--config", type=Path, help="solo.yaml (default: the bundled one)")
     g.add_argument(
@@ -36,7 +44,8 @@ def add_flight_arguments(p: argparse.ArgumentParser) -> None:
         "--model",
         choices=("auto", "config", "params", "identify"),
         default="auto",
-        help="the inner-loop model (default auto: the log's parameters, else the config)",
+        help="the inner-loop model (default auto: identified from the window where it excites "
+        "the loop, else ArduCopter's cascade from the log's parameters)",
     )
 
 

@@ -10,9 +10,15 @@ multipliers DFReader derived: the same bytes and the same arithmetic as ``recv_m
 record.
 
 Used: ATT.DesRoll/DesPitch/DesYaw (desired) and Roll/Pitch/Yaw (actual), degrees (the
-centidegree ints of older firmware are scaled by DFReader); RATE.R/P/Y (body rates,
-deg/s) where logged; MODE (ModeNum, else Mode) for ``--mode``; PARM for ATC_* and
-ANGLE_MAX. Times: TimeUS (older logs: TimeMS), seconds since boot.
+centidegree ints of older firmware are scaled by DFReader, or here where the format gives
+them as plain integers); Copter 3.1's ATT names the desired roll and pitch RollIn/PitchIn
+and the desired heading NavYaw (its YawIn is the pilot's yaw rate, not an angle); RATE.R/P/Y
+(body rates, deg/s) where logged; MODE (ModeNum, else Mode) for ``--mode``; PARM for the
+attitude loop's parameters; MSG for the firmware and frame. Times: each message's own
+TimeUS (older logs: TimeMS), seconds since boot; a MODE record without a time field
+(Copter 3.1) takes the time of the ATT record stored before it. GPS records are never a
+clock (their TimeMS is GPS time of week). The log is split into segments where the ATT
+clock jumps (``segments``). Any exception out of DFReader is a refusal naming the file.
 """
 
 from __future__ import annotations
@@ -31,14 +37,26 @@ import numpy as np
 from numpy.typing import NDArray
 
 from solo_ilc.replay.errors import ReplayError
-from solo_ilc.replay.flight import FlightLog, ModeSpan, damage_from_holes, uncovered
+from solo_ilc.replay.flight import (
+    FlightLog,
+    ModeChange,
+    ModeSpan,
+    damage_from_holes,
+    mode_spans,
+    uncovered,
+)
+from solo_ilc.replay.segments import split_segments
 from solo_ilc.replay.series import Series
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 ATT_FIELDS = ("Roll", "Pitch", "Yaw")
 DES_FIELDS = ("DesRoll", "DesPitch", "DesYaw")
+DES_FIELDS_31 = ("RollIn", "PitchIn", "NavYaw")  # Copter 3.1
 RATE_FIELDS = ("R", "P", "Y")
+POSITION_MESSAGES = ("POS", "GPS", "NTUN", "XKF1", "NKF1", "EKF1", "AHR2")
 FMT_TYPE = 0x80
+_PLAIN_INTS = "bBhHiI"  # integer format characters DFReader does not scale
 _STRUCT_TO_NUMPY = {
     "b": "i1", "B": "u1", "h": "<i2", "H": "<u2", "i": "<i4", "I": "<u4",
     "q": "<i8", "Q": "<u8", "e": "<f2", "f": "<f4", "d": "<f8",
@@ -68,8 +86,9 @@ def _pymavlink_open(path: Path) -> Iterator[Any]:
     """The DFReader for ``path``, closed after use."""
     from pymavlink import mavutil  # noqa: PLC0415 - heavy, only when a .bin is read
 
-    # DFReader prints a damaged format to stdout (where --json goes) before it raises
-    with contextlib.redirect_stdout(io.StringIO()):
+    # DFReader prints a damaged format to stdout (where --json goes) before it raises, and
+    # each record it cannot parse to stderr: the damage scan reports those with offsets
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         try:
             with _quiet_fd2():
                 log = mavutil.mavlink_connection(str(path))
@@ -77,6 +96,11 @@ def _pymavlink_open(path: Path) -> Iterator[Any]:
             raise ReplayError(path, "", f"not readable as a DataFlash log: {exc}") from exc
         try:
             yield log
+        except ReplayError:
+            raise
+        except Exception as exc:  # DFReader's parsing raises anything on odd records
+            what = f"{type(exc).__name__}: {exc}"
+            raise ReplayError(path, "", f"not readable as a DataFlash log ({what})") from exc
         finally:
             log.close()
 
@@ -154,25 +178,54 @@ def _found(counts: dict[str, int]) -> str:
     return ", ".join(f"{k} {v}" for k, v in top) or "no messages at all"
 
 
-def _modes_and_params(log: Any, end: float) -> tuple[tuple[ModeSpan, ...], dict[str, float]]:
-    from pymavlink import mavutil  # noqa: PLC0415
+def _time_of(m: Any) -> float | None:
+    cols = m.fmt.colhash
+    if "TimeUS" in cols:
+        return float(m.TimeUS) * 1e-6
+    if "TimeMS" in cols:
+        return float(m.TimeMS) * 1e-3
+    return None
 
-    names = mavutil.mode_mapping_acm
+
+def _read_small(
+    log: Any, att_offsets: IntArray, att_t: FloatArray
+) -> tuple[list[ModeChange], dict[str, float], list[str]]:
+    """MODE changes, PARM values and MSG texts, in file order."""
     log.rewind()
     params: dict[str, float] = {}
-    changes: list[tuple[float, int]] = []
-    while (m := log.recv_match(type=["MODE", "PARM"])) is not None:
-        if m.get_type() == "PARM":
+    changes: list[ModeChange] = []
+    texts: list[str] = []
+    while (m := log.recv_match(type=["MODE", "PARM", "MSG"])) is not None:
+        kind = m.get_type()
+        if kind == "PARM":
             params[str(m.Name)] = float(m.Value)
             continue
-        number = int(m.ModeNum if "ModeNum" in m.fmt.colhash else m.Mode)
-        tcol, scale = ("TimeUS", 1e-6) if "TimeUS" in m.fmt.colhash else ("TimeMS", 1e-3)
-        changes.append((getattr(m, tcol) * scale, number))
-    spans = []
-    for i, (t, number) in enumerate(changes):
-        t_end = changes[i + 1][0] if i + 1 < len(changes) else end
-        spans.append(ModeSpan(names.get(number, f"MODE{number}"), number, t, t_end))
-    return tuple(spans), params
+        if kind == "MSG":
+            texts.append(str(m.Message))
+            continue
+        cols = m.fmt.colhash
+        number = int(m.ModeNum if "ModeNum" in cols else m.Mode)
+        at = int(log.offset) - m.fmt.len
+        t = _time_of(m)
+        if t is None:  # Copter 3.1: no time field; the ATT stored before it
+            i = int(np.searchsorted(att_offsets, at)) - 1
+            t = float(att_t[i]) if i >= 0 else float(att_t[0]) if att_t.size else 0.0
+        changes.append(ModeChange(t, number, at))
+    return changes, params, texts
+
+
+def _firmware(texts: list[str], params: dict[str, float]) -> tuple[str, str]:
+    """(firmware, vehicle) as the log's MSG records and parameters say them."""
+    firmware = next(
+        (t for t in texts if re.search(r"(ArduCopter|APM:Copter|Copter) V\d", t)),
+        next((t for t in texts if re.search(r" V\d+\.\d+", t)), ""),
+    )
+    frame = next((t.split(":", 1)[1].strip() for t in texts if t.startswith("Frame:")), "")
+    if not frame and "FRAME_CLASS" in params:
+        frame = f"FRAME_CLASS {params['FRAME_CLASS']:g}"
+    elif not frame and "FRAME" in params:
+        frame = f"FRAME {params['FRAME']:g}"
+    return firmware, frame
 
 
 def _damage(log: Any, att_offsets: NDArray[np.int64], att_t: FloatArray) -> tuple[Any, ...]:
@@ -189,42 +242,77 @@ def _damage(log: Any, att_offsets: NDArray[np.int64], att_t: FloatArray) -> tupl
     return damage_from_holes(holes, cut, int(log.data_len), att_offsets, att_t)
 
 
+def _angle_columns(log: Any, fmt: Any, names: tuple[str, ...]) -> dict[str, FloatArray]:
+    """ATT angle columns in degrees: DFReader scales centidegree 'c'/'C' fields; a plain
+    integer field is centidegrees too (ATT never logs whole degrees)."""
+    cols = columns(log, "ATT", names)
+    for name in names:
+        if fmt.msg_fmts[fmt.colhash[name]] in _PLAIN_INTS and not name.startswith("Time"):
+            cols[name] = cols[name] * 0.01
+    return cols
+
+
+def _desired_fields(att_fmt: Any) -> tuple[str, ...] | None:
+    for names in (DES_FIELDS, DES_FIELDS_31):
+        if all(c in att_fmt.colhash for c in names):
+            return names
+    return None
+
+
+def _offsets(log: Any, name: str) -> IntArray:
+    tid = log.name_to_id.get(name)
+    if tid is None or not log.counts[tid]:
+        return np.zeros(0, dtype=np.int64)
+    return np.asarray(log.offsets[tid], dtype=np.int64)
+
+
 def read_dataflash(path: str | Path) -> FlightLog:
     """Read a .bin; refuses one without ATT or without ATT's desired attitude, naming what
     it lacked and what it found."""
     p = Path(path)
     with _pymavlink_open(p) as log:
         counts = _counts(log)
+        refused = {"path": str(p), "format": "dataflash", "messages": counts}
         if "ATT" not in log.name_to_id or not log.counts[log.name_to_id["ATT"]]:
             raise ReplayError(
                 p,
                 "ATT",
                 "no ATT messages, so no actual or desired attitude (ATT.Roll/Pitch/Yaw and "
                 f"DesRoll/DesPitch/DesYaw are needed); found: {_found(counts)}",
-                read={"path": str(p), "format": "dataflash", "messages": counts},
+                read=refused,
             )
         _check_formats(log, p)
         att_fmt = log.formats[log.name_to_id["ATT"]]
-        lacking = [c for c in ATT_FIELDS + DES_FIELDS if c not in att_fmt.colhash]
-        if lacking:
+        des_fields = _desired_fields(att_fmt)
+        lacking = [c for c in ATT_FIELDS if c not in att_fmt.colhash]
+        if des_fields is None or lacking:
+            lacking += [c for c in DES_FIELDS if c not in att_fmt.colhash]
             raise ReplayError(
                 p,
                 "ATT",
-                f"ATT lacks {', '.join(lacking)} (its columns: {', '.join(att_fmt.columns)}): "
-                "no desired attitude to learn against",
-                read={"path": str(p), "format": "dataflash", "messages": counts},
+                f"ATT lacks {', '.join(lacking)} (its columns: {', '.join(att_fmt.columns)}; "
+                "Copter 3.1's RollIn, PitchIn, NavYaw would do): no desired attitude to learn "
+                "against",
+                read=refused,
             )
         tcol, scale = _time_column(att_fmt, "ATT", p)
-        att = columns(log, "ATT", (tcol, *ATT_FIELDS, *DES_FIELDS))
+        att = _angle_columns(log, att_fmt, (tcol, *ATT_FIELDS, *des_fields))
         t = att[tcol] * scale
-        actual = Series("ATT.Roll/Pitch/Yaw", t, np.radians(_stack(att, ATT_FIELDS)), True)
+        att_offsets = att["_offset"].astype(np.int64)
+        actual = Series(
+            "ATT.Roll/Pitch/Yaw", t, np.radians(_stack(att, ATT_FIELDS)), True, att_offsets
+        )
         desired = Series(
-            "ATT.DesRoll/DesPitch/DesYaw", t, np.radians(_stack(att, DES_FIELDS)), True
+            "ATT." + "/".join(des_fields),
+            t,
+            np.radians(_stack(att, des_fields)),
+            True,
+            att_offsets,
         )
         rates = None
         sources = {
             "attitude": "ATT.Roll, Pitch, Yaw (deg)",
-            "desired": "ATT.DesRoll, DesPitch, DesYaw (deg): the attitude controller's target",
+            "desired": f"ATT.{', '.join(des_fields)} (deg): the attitude controller's target",
             "rates": "forward difference of the resampled angles (no RATE messages)",
             "time": f"ATT.{tcol}",
         }
@@ -235,12 +323,21 @@ def read_dataflash(path: str | Path) -> FlightLog:
                 rcol, rscale = _time_column(rfmt, "RATE", p)
                 r = columns(log, "RATE", (rcol, *RATE_FIELDS))
                 rates = Series(
-                    "RATE.R/P/Y", r[rcol] * rscale, np.radians(_stack(r, RATE_FIELDS)), False
+                    "RATE.R/P/Y",
+                    r[rcol] * rscale,
+                    np.radians(_stack(r, RATE_FIELDS)),
+                    False,
+                    r["_offset"].astype(np.int64),
                 )
-                sources["rates"] = "RATE.R, P, Y (deg/s, body rates)"
-        end = float(t[-1]) if t.size else 0.0
-        modes, params = _modes_and_params(log, end)
-        att_offsets = att["_offset"].astype(np.int64)
+                sources["rates"] = f"RATE.R, P, Y (deg/s, body rates), RATE.{rcol}"
+        from pymavlink import mavutil  # noqa: PLC0415
+
+        segments = split_segments(t, att_offsets, int(log.data_len))
+        changes, params, texts = _read_small(log, att_offsets, t)
+        modes: tuple[ModeSpan, ...] = mode_spans(
+            changes, segments, mavutil.mode_mapping_acm, held=True
+        )
+        firmware, vehicle = _firmware(texts, params)
         damage, notes = _damage(log, att_offsets, t)
         return FlightLog(
             path=p,
@@ -255,6 +352,10 @@ def read_dataflash(path: str | Path) -> FlightLog:
             sources=sources,
             damage=damage,
             notes=notes,
+            segments=segments,
+            firmware=firmware,
+            vehicle=vehicle,
+            positions={n: _offsets(log, n) for n in POSITION_MESSAGES if counts.get(n)},
         )
 
 

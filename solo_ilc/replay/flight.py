@@ -3,14 +3,15 @@ flown, the parameters logged, and an account of the bytes that were not readable
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from solo_ilc.replay.segments import Segment
 from solo_ilc.replay.series import Series
 
 IntArray = NDArray[np.int64]
@@ -23,15 +24,66 @@ TAIL_ALLOWANCE = 528
 
 @dataclass(frozen=True)
 class ModeSpan:
-    """A stretch flown in one mode, in log seconds."""
+    """A stretch flown in one mode, in log seconds of its segment's clock."""
 
     name: str
     number: int
     start: float
     end: float
+    segment: int = 1
 
     def as_dict(self) -> dict[str, Any]:
-        return {"mode": self.name, "number": self.number, "start": self.start, "end": self.end}
+        return {
+            "mode": self.name,
+            "number": self.number,
+            "start": self.start,
+            "end": self.end,
+            "segment": self.segment,
+        }
+
+
+@dataclass(frozen=True)
+class ModeChange:
+    """A mode reported (a MODE record, a HEARTBEAT) at time t s, stored at byte ``at``."""
+
+    t: float
+    number: int
+    at: int
+
+
+def mode_spans(
+    changes: Sequence[ModeChange],
+    segments: tuple[Segment, ...],
+    names: Mapping[int, str],
+    *,
+    held: bool,
+) -> tuple[ModeSpan, ...]:
+    """The stretches flown per segment. ``held``: a change holds until the next one or the
+    segment's end (DataFlash MODE records); else a stretch runs from the first to the last
+    report in the mode (heartbeats), so it is certainly inside the mode. A mode reported
+    again, set twice in a row, continues its stretch. A segment after a logging pause
+    (time forward) starts in the mode set last before it; after a reboot or a circular
+    log's wrap (time back) the mode in force is unknown until one is recorded."""
+    spans: list[ModeSpan] = []
+    for seg in segments:
+        mine = [c for c in changes if seg.first_byte <= c.at < seg.end_byte]
+        prior = [c for c in changes if c.at < seg.first_byte]
+        if held and prior and seg.begins == "time forward" and (not mine or mine[0].t > seg.start):
+            mine = [ModeChange(seg.start, prior[-1].number, seg.first_byte), *mine]
+        own: list[ModeSpan] = []
+        for c in mine:
+            t = min(max(c.t, seg.start), seg.end)
+            if own and own[-1].number == c.number:
+                if not held:
+                    own[-1] = replace(own[-1], end=max(own[-1].end, t))
+                continue
+            if own and held:
+                own[-1] = replace(own[-1], end=max(own[-1].start, t))
+            own.append(ModeSpan(names.get(c.number, f"MODE{c.number}"), c.number, t, t, seg.number))
+        if own and held:
+            own[-1] = replace(own[-1], end=max(own[-1].start, seg.end))
+        spans += own
+    return tuple(spans)
 
 
 @dataclass(frozen=True)
@@ -90,6 +142,26 @@ class FlightLog:
     sources: Mapping[str, str]
     damage: tuple[Damage, ...] = ()
     notes: tuple[str, ...] = field(default=())
+    segments: tuple[Segment, ...] = ()
+    # what the log says it is: firmware, vehicle type ('' when it does not say)
+    firmware: str = ""
+    vehicle: str = ""
+    # message name -> byte offsets of its records, for the position streams --list shows
+    positions: Mapping[str, IntArray] = field(default_factory=dict)
+
+    def only(self, number: int) -> FlightLog:
+        """The log as segment ``number`` has it: its samples, modes and damage only."""
+        seg = self.segments[number - 1]
+        a, b = seg.first_byte, seg.end_byte
+        return replace(
+            self,
+            attitude=self.attitude.stored_in(a, b),
+            desired=self.desired.stored_in(a, b),
+            rates=None if self.rates is None else self.rates.stored_in(a, b),
+            modes=tuple(m for m in self.modes if m.segment == number),
+            damage=tuple(d for d in self.damage if d.start < b and d.end > a),
+            segments=(seg,),
+        )
 
     def read_summary(self) -> dict[str, Any]:
         span = self.attitude.span
@@ -99,6 +171,7 @@ class FlightLog:
             "size": self.size,
             "messages": dict(sorted(self.counts.items())),
             "time_span": None if span is None else list(span),
+            "segments": [s.as_dict() for s in self.segments],
             "sources": dict(self.sources),
             "modes": [m.as_dict() for m in self.modes],
             "params": {k: self.params[k] for k in sorted(self.params) if k.startswith("ATC_")}

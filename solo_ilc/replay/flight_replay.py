@@ -58,6 +58,7 @@ class FlightOptions:
     max_gap: float | None = None  # s; None: GAP_FACTOR x the stream's median interval
     partial: bool = False
     model: ModelChoice = "auto"
+    segment: int | None = None  # None: the one segment the window or mode falls in
 
 
 @dataclass(frozen=True)
@@ -126,7 +127,9 @@ def replay_flight(
     """u_ilc_{j+1} from one flight; refuses (``ReplayError``) rather than learn from a window
     that is damaged (unless ``options.partial``), empty, or would diverge."""
     dt = config.controller.dt if start is None else start.mission.dt
-    window = choose_window(log, options.window, options.mode)
+    full = log
+    log, window = choose_window(log, options.window, options.mode, options.segment)
+    segment = log.segments[0]
     if start is not None:
         n = start.mission.n
         need = window.start + (n + 1) * dt
@@ -217,6 +220,7 @@ def replay_flight(
         "replayed_from": log.format,
         "log": str(log.path),
         "window": [window.start, end],
+        "segment": segment.number,
     }
     if anchor is not None:
         meta["yaw0"] = anchor
@@ -232,7 +236,8 @@ def replay_flight(
     )
     e1 = tracking_errors(x1[:n], x2[:n], ref)[0]
     trace = PassTrace(
-        label=f"{log.path.name} {window.start:.1f}..{end:.1f} s",
+        label=f"{log.path.name} {window.start:.1f}..{end:.1f} s"
+        + (f" (segment {segment.number})" if len(full.segments) > 1 else ""),
         source=log.path,
         format=log.format,
         iteration=j,
@@ -249,7 +254,8 @@ def replay_flight(
         valid=valid,
     )
     details = {
-        "window": window.as_dict() | {"grid_end": end},
+        "window": window.as_dict() | {"grid_end": end, "segment": segment.number},
+        "segment": segment.as_dict() | {"of": len(full.segments)},
         "resampling": {
             "dt": dt,
             "grid_samples": grid_n,
@@ -282,7 +288,7 @@ def replay_flight(
     return ReplayResult(
         feedforward=ff,
         passes=(trace,),
-        read=(log.read_summary(),),
+        read=(full.read_summary(),),
         details=details,
         warnings=tuple(warnings),
     )

@@ -57,6 +57,7 @@ def replay_logs(
         flight_options = {
             "--window": opts.window,
             "--mode": opts.mode,
+            "--segment": opts.segment,
             "--max-gap": opts.max_gap,
             "--config": config_path,
             "--mission": mission_path,

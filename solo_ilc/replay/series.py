@@ -4,8 +4,8 @@ The rules, in the order they apply:
 
 - a sample with a value or a time that is not finite is dropped and counted;
 - time may not run back by more than ``RESTART_S``: that is a reboot or a second time base,
-  and the stream is refused at that sample (the log must be split first); smaller steps
-  back are arrivals out of order, sorted (stably) and counted;
+  which ``segments`` splits the log at, so a stream still holding one is refused at that
+  sample; smaller steps back are arrivals out of order, sorted (stably) and counted;
 - samples with the same time: identical values are duplicates (dropped, counted);
   different values are conflicts (the first is kept, the count reported);
 - angles are unwrapped along time before interpolating, so yaw crossing 180 deg
@@ -28,25 +28,38 @@ from solo_ilc.replay.errors import ReplayError
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int64]
 RESTART_S = 1.0
 
 
 @dataclass(frozen=True)
 class Series:
     """One logged vector quantity: times on the log's clock (s) and values (M, 3) in SI
-    units (rad, rad/s); ``name`` says which messages and fields it came from."""
+    units (rad, rad/s); ``name`` says which messages and fields it came from; ``at`` the
+    byte offset each sample is stored at (which segment of the log it belongs to)."""
 
     name: str
     t: FloatArray
     v: FloatArray
     angle: bool
+    at: IntArray | None = None
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
 
     @property
     def span(self) -> tuple[float, float] | None:
-        return None if len(self) == 0 else (float(self.t[0]), float(self.t[-1]))
+        return None if len(self) == 0 else (float(np.min(self.t)), float(np.max(self.t)))
+
+    def where(self, keep: BoolArray) -> Series:
+        at = None if self.at is None else self.at[keep]
+        return Series(self.name, self.t[keep], self.v[keep], self.angle, at)
+
+    def stored_in(self, first_byte: int, end_byte: int) -> Series:
+        """The samples stored in bytes [first_byte, end_byte) (all, without offsets)."""
+        if self.at is None:
+            return self
+        return self.where((self.at >= first_byte) & (self.at < end_byte))
 
 
 @dataclass(frozen=True)
@@ -93,6 +106,7 @@ def clean(series: Series, file: str | Path) -> tuple[Series, Cleaning]:
     received = len(series)
     finite = np.isfinite(t) & np.all(np.isfinite(v), axis=1)
     t, v = t[finite], v[finite]
+    at = None if series.at is None else series.at[finite]
     step = np.diff(t)
     back = np.flatnonzero(step < -RESTART_S)
     if back.size:
@@ -107,10 +121,11 @@ def clean(series: Series, file: str | Path) -> tuple[Series, Cleaning]:
     if reordered:
         order = np.argsort(t, kind="stable")
         t, v = t[order], v[order]
+        at = None if at is None else at[order]
     same_t = np.diff(t) == 0
     same_v = np.all(v[1:] == v[:-1], axis=1)
     drop = np.concatenate(([False], same_t))
-    out = Series(series.name, t[~drop], v[~drop], series.angle)
+    out = Series(series.name, t[~drop], v[~drop], series.angle, None if at is None else at[~drop])
     return out, Cleaning(
         received=received,
         kept=len(out),

@@ -17,9 +17,13 @@ Accepted (from the vehicle: the system and component that send the most ATTITUDE
 - modes: HEARTBEAT ``custom_mode`` (ArduCopter numbers), timed like NAV_CONTROLLER_OUTPUT;
   a span runs from the first to the last heartbeat in the mode, so it is certainly inside
   the mode (heartbeats come at 1 Hz: a mode change is known to within a second);
-- parameters: PARAM_VALUE, where the log caught them.
+- parameters: PARAM_VALUE, where the log caught them; the firmware from a STATUSTEXT that
+  names it, the vehicle type from HEARTBEAT.
 
-Log seconds are the vehicle's time since boot, as in DataFlash logs.
+Log seconds are the vehicle's time since boot, as in DataFlash logs. A ground station's log
+stays open across the vehicle's reboots: the log is split into segments where the
+ATTITUDE clock jumps or the receive clock's offset from it does (a reboot), and the receive
+clock is mapped onto each segment's boot time with that segment's own offset.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ import math
 import os
 from collections import Counter
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -40,16 +45,29 @@ from solo_ilc.replay.errors import ReplayError
 from solo_ilc.replay.flight import (
     Damage,
     FlightLog,
-    ModeSpan,
+    ModeChange,
     damage_from_holes,
     locate,
+    mode_spans,
     uncovered,
 )
+from solo_ilc.replay.segments import Segment, segment_of, split_segments
 from solo_ilc.replay.series import Series
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-WANTED = ("ATTITUDE", "ATTITUDE_TARGET", "NAV_CONTROLLER_OUTPUT", "HEARTBEAT", "PARAM_VALUE")
+WANTED = (
+    "ATTITUDE",
+    "ATTITUDE_TARGET",
+    "NAV_CONTROLLER_OUTPUT",
+    "HEARTBEAT",
+    "PARAM_VALUE",
+    "STATUSTEXT",
+)
+POSITION_MESSAGES = ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "GPS_RAW_INT")
+# The receive clock's offset from boot time moves by the link's latency (well under a
+# second); a reboot moves it by the time the vehicle had been up.
+REBOOT_OFFSET_S = 5.0
 ATTITUDE_IGNORE = 128  # ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
 AUTOPILOT_INVALID = 8  # MAV_AUTOPILOT_INVALID: a GCS or companion, not the vehicle
 STAMP = 8
@@ -190,13 +208,139 @@ def read_tlog(path: str | Path) -> FlightLog:
             r = _Reader(p, conn)
             r.read()
             counts = r.counts() if conn.data_map is not None else {}
-            mode_names = mavutil.mode_mapping_acm
-            return _flight(p, r, counts, mode_names)
+            return _flight(p, r, counts, mavutil)
+        except ReplayError:
+            raise
+        except Exception as exc:  # pymavlink's decoding raises anything on hostile frames
+            what = f"{type(exc).__name__}: {exc}"
+            raise ReplayError(p, "", f"not readable as a tlog ({what})") from exc
         finally:
             conn.close()
 
 
-def _flight(p: Path, r: _Reader, counts: dict[str, int], mode_names: dict[int, str]) -> FlightLog:
+# A message without vehicle time is timed from the ATTITUDE received nearest to it, if
+# one came this close (the link delays frames of one burst alike, by up to half a second
+# over a 57600 baud radio); else by the segment's median offset.
+NEAREST_S = 1.0
+
+
+@dataclass(frozen=True)
+class _Clock:
+    """The vehicle's clock as ATTITUDE has it (``t``, received at ``wall``, stored at
+    ``at``), split into segments, with per segment the median receive-time offset."""
+
+    t: FloatArray
+    wall: FloatArray
+    at: IntArray
+    segments: tuple[Segment, ...]
+    offsets: tuple[float, ...]
+
+    def boot_time(self, receive: float, at: int) -> float:
+        """Boot time of a message received at ``receive``, stored at byte ``at``: the
+        nearest ATTITUDE's time plus the receive times' difference (the same link delay),
+        within its segment."""
+        seg = segment_of(self.segments, at)
+        mine = self.segments[seg - 1].holds(self.at)
+        wall, t = self.wall[mine], self.t[mine]
+        i = int(np.clip(np.searchsorted(wall, receive), 1, max(wall.size - 1, 1)))
+        j = i - 1 if wall.size < 2 or abs(receive - wall[i - 1]) <= abs(wall[i] - receive) else i
+        if wall.size and abs(receive - wall[j]) <= NEAREST_S:
+            return float(t[j] + (receive - wall[j]))
+        return receive - self.offsets[seg - 1]
+
+
+def _clock(att_pairs: list[tuple[int, Any]], size: int) -> tuple[_Clock, str]:
+    at = np.array([o for o, _ in att_pairs], dtype=np.int64)
+    t = np.array([m.time_boot_ms for _, m in att_pairs], dtype=np.float64) / 1000.0
+    wall = np.array([m._timestamp for _, m in att_pairs], dtype=np.float64)
+    off = wall - t
+    reboot = np.zeros(t.shape, dtype=np.bool_)
+    reboot[1:] = np.abs(np.diff(off)) > REBOOT_OFFSET_S
+    segments = split_segments(t, at, size, reboot)
+    offsets, spreads = [], []
+    for seg in segments:
+        o = off[seg.holds(at)]
+        median = float(np.median(o))
+        offsets.append(median)
+        lo, hi = np.percentile(o - median, [5, 95])
+        spreads.append(f"{median:.3f} s ({lo * 1e3:+.1f} .. {hi * 1e3:+.1f} ms)")
+    how = (
+        "messages without vehicle time: the nearest ATTITUDE's time_boot_ms plus the "
+        f"receive times' difference (within {NEAREST_S:g} s), else receive time - boot "
+        "time per segment (median, 5..95 %): " + "; ".join(spreads)
+    )
+    return _Clock(t, wall, at, segments, tuple(offsets)), how
+
+
+def _desired(
+    r: _Reader,
+    source: tuple[int, int],
+    clock: _Clock,
+    sources: dict[str, str],
+    read: dict[str, Any],
+) -> Series:
+    sysid = source[0]
+    targets = [
+        (o, m)
+        for o, m in r.msgs["ATTITUDE_TARGET"]
+        if (m.get_srcSystem(), m.get_srcComponent()) == source and not m.type_mask & ATTITUDE_IGNORE
+    ]
+    nav = [
+        (o, m)
+        for o, m in r.msgs["NAV_CONTROLLER_OUTPUT"]
+        if (m.get_srcSystem(), m.get_srcComponent()) == source
+    ]
+    if targets:
+        sources["desired"] = (
+            "ATTITUDE_TARGET.q (the attitude controller's target, ZYX Euler), time_boot_ms"
+        )
+        return Series(
+            "ATTITUDE_TARGET.q",
+            np.array([m.time_boot_ms for _, m in targets], dtype=np.float64) / 1000.0,
+            np.array([to_euler(tuple(m.q)) for _, m in targets], dtype=np.float64),
+            True,
+            np.array([o for o, _ in targets], dtype=np.int64),
+        )
+    if nav:
+        sources["desired"] = (
+            "NAV_CONTROLLER_OUTPUT.nav_roll, nav_pitch (deg), nav_bearing (desired yaw, "
+            "whole degrees), timed by the receive clock"
+        )
+        return Series(
+            "NAV_CONTROLLER_OUTPUT.nav_roll/nav_pitch/nav_bearing",
+            np.array([clock.boot_time(m._timestamp, o) for o, m in nav], dtype=np.float64),
+            np.radians([(m.nav_roll, m.nav_pitch, m.nav_bearing) for _, m in nav]),
+            True,
+            np.array([o for o, _ in nav], dtype=np.int64),
+        )
+    ignored = len(r.msgs["ATTITUDE_TARGET"])
+    why = f" ({ignored} ATTITUDE_TARGET with the attitude marked ignored)" if ignored else ""
+    raise ReplayError(
+        r.path,
+        "desired attitude",
+        "no desired attitude: needs ATTITUDE_TARGET (attitude not ignored) or "
+        f"NAV_CONTROLLER_OUTPUT from system {sysid}{why}; found: {_found(read['messages'])}",
+        read=read,
+    )
+
+
+def _identity(beats: list[Any], texts: list[str], mavutil: Any) -> tuple[str, str]:
+    """(firmware, vehicle type) as STATUSTEXT and HEARTBEAT say them."""
+    import re  # noqa: PLC0415
+
+    firmware = next((t for t in texts if re.search(r"(Copter|APM|ArduPilot)\S* V\d", t)), "")
+    if not beats:
+        return firmware, ""
+    enums = mavutil.mavlink.enums
+    kind, autopilot = int(beats[-1].type), int(beats[-1].autopilot)
+    names = [
+        enums[e][v].name if v in enums.get(e, {}) else f"{e} {v}"
+        for e, v in (("MAV_TYPE", kind), ("MAV_AUTOPILOT", autopilot))
+    ]
+    return firmware, ", ".join(names)
+
+
+def _flight(p: Path, r: _Reader, counts: dict[str, int], mavutil: Any) -> FlightLog:
     read = {"path": str(p), "format": "tlog", "messages": counts}
     if not r.msgs["ATTITUDE"]:
         raise ReplayError(
@@ -206,86 +350,61 @@ def _flight(p: Path, r: _Reader, counts: dict[str, int], mode_names: dict[int, s
             read=read,
         )
     sysid, compid = _vehicle(r.msgs["ATTITUDE"])
-    att_pairs = [(o, m) for o, m in r.msgs["ATTITUDE"] if m.get_srcSystem() == sysid]
-    att_pairs = [(o, m) for o, m in att_pairs if m.get_srcComponent() == compid]
+    att_pairs = [
+        (o, m)
+        for o, m in r.msgs["ATTITUDE"]
+        if (m.get_srcSystem(), m.get_srcComponent()) == (sysid, compid)
+    ]
     att = [m for _, m in att_pairs]
-    att_offsets = np.array([o for o, _ in att_pairs], dtype=np.int64)
-    t = np.array([m.time_boot_ms for m in att], dtype=np.float64) / 1000.0
-    wall = np.array([m._timestamp for m in att], dtype=np.float64)
-    offset = float(np.median(wall - t))
-    spread = np.percentile(wall - t - offset, [5, 95])
+    clock, receive_clock = _clock(att_pairs, r.size)
+    t, att_offsets = clock.t, clock.at
     actual = Series(
         "ATTITUDE.roll/pitch/yaw",
         t,
         np.array([(m.roll, m.pitch, m.yaw) for m in att], dtype=np.float64),
         True,
+        att_offsets,
     )
     rates = Series(
         "ATTITUDE.rollspeed/pitchspeed/yawspeed",
         t,
         np.array([(m.rollspeed, m.pitchspeed, m.yawspeed) for m in att], dtype=np.float64),
         False,
+        att_offsets,
     )
     sources = {
         "vehicle": f"system {sysid}, component {compid} (the most ATTITUDE messages)",
         "attitude": "ATTITUDE.roll, pitch, yaw (rad)",
         "rates": "ATTITUDE.rollspeed, pitchspeed, yawspeed (rad/s, body rates)",
         "time": "time_boot_ms",
-        "receive_clock": (
-            f"receive time - boot time = {offset:.3f} s (5..95 %: {spread[0] * 1e3:+.1f} .. "
-            f"{spread[1] * 1e3:+.1f} ms), used for messages without vehicle time"
-        ),
+        "receive_clock": receive_clock,
     }
-    targets = [
-        m
-        for m in _from(r.msgs["ATTITUDE_TARGET"], sysid, compid)
-        if not m.type_mask & ATTITUDE_IGNORE
-    ]
-    nav = _from(r.msgs["NAV_CONTROLLER_OUTPUT"], sysid, compid)
-    if targets:
-        desired = Series(
-            "ATTITUDE_TARGET.q",
-            np.array([m.time_boot_ms for m in targets], dtype=np.float64) / 1000.0,
-            np.array([to_euler(tuple(m.q)) for m in targets], dtype=np.float64),
-            True,
-        )
-        sources["desired"] = (
-            "ATTITUDE_TARGET.q (the attitude controller's target, ZYX Euler), time_boot_ms"
-        )
-    elif nav:
-        desired = Series(
-            "NAV_CONTROLLER_OUTPUT.nav_roll/nav_pitch/nav_bearing",
-            np.array([m._timestamp for m in nav], dtype=np.float64) - offset,
-            np.radians(
-                np.array([(m.nav_roll, m.nav_pitch, m.nav_bearing) for m in nav], dtype=np.float64)
-            ),
-            True,
-        )
-        sources["desired"] = (
-            "NAV_CONTROLLER_OUTPUT.nav_roll, nav_pitch (deg), nav_bearing (desired yaw, "
-            "whole degrees), timed by the receive clock"
-        )
-    else:
-        ignored = len(r.msgs["ATTITUDE_TARGET"])
-        why = f" ({ignored} ATTITUDE_TARGET with the attitude marked ignored)" if ignored else ""
-        raise ReplayError(
-            p,
-            "desired attitude",
-            "no desired attitude: needs ATTITUDE_TARGET (attitude not ignored) or "
-            f"NAV_CONTROLLER_OUTPUT from system {sysid}{why}; found: {_found(counts)}",
-            read=read,
-        )
+    desired = _desired(r, (sysid, compid), clock, sources, read)
     beats = [
-        m for m in _from(r.msgs["HEARTBEAT"], sysid, compid) if m.autopilot != AUTOPILOT_INVALID
+        (o, m)
+        for o, m in r.msgs["HEARTBEAT"]
+        if (m.get_srcSystem(), m.get_srcComponent()) == (sysid, compid)
+        and m.autopilot != AUTOPILOT_INVALID
     ]
-    modes = _mode_spans(beats, offset, mode_names)
+    changes = [
+        ModeChange(clock.boot_time(m._timestamp, o), int(m.custom_mode), o) for o, m in beats
+    ]
+    modes = mode_spans(changes, clock.segments, mavutil.mode_mapping_acm, held=False)
     params = {
         str(m.param_id): float(m.param_value)
         for m in _from(r.msgs["PARAM_VALUE"], sysid)
         if math.isfinite(m.param_value)
     }
+    texts = [str(m.text) for m in _from(r.msgs["STATUSTEXT"], sysid)]
+    firmware, vehicle = _identity([m for _, m in beats], texts, mavutil)
     order = np.argsort(att_offsets, kind="stable")
     damage, notes = r.damage(att_offsets[order], t[order])
+    c = r.conn
+    positions = {
+        name: np.asarray(c.offsets[c.name_to_id[name]], dtype=np.int64)
+        for name in POSITION_MESSAGES
+        if counts.get(name)
+    }
     return FlightLog(
         path=p,
         format="tlog",
@@ -299,17 +418,8 @@ def _flight(p: Path, r: _Reader, counts: dict[str, int], mode_names: dict[int, s
         sources=sources,
         damage=damage,
         notes=notes,
+        segments=clock.segments,
+        firmware=firmware,
+        vehicle=vehicle,
+        positions=positions,
     )
-
-
-def _mode_spans(beats: list[Any], offset: float, names: dict[int, str]) -> tuple[ModeSpan, ...]:
-    spans: list[ModeSpan] = []
-    for m in beats:
-        t = float(m._timestamp) - offset
-        number = int(m.custom_mode)
-        if spans and spans[-1].number == number:
-            last = spans[-1]
-            spans[-1] = ModeSpan(last.name, number, last.start, t)
-        else:
-            spans.append(ModeSpan(names.get(number, f"MODE{number}"), number, t, t))
-    return tuple(spans)

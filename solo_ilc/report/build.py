@@ -63,7 +63,12 @@ def make_report(entries: list[Entry], out: Path, title: str) -> Report:
 
 def run(args: argparse.Namespace) -> int:
     options = FlightOptions(
-        window=args.window, mode=args.mode, max_gap=args.max_gap, partial=True, model=args.model
+        window=args.window,
+        mode=args.mode,
+        max_gap=args.max_gap,
+        partial=True,
+        model=args.model,
+        segment=args.segment,
     )
     try:
         entries = collect(

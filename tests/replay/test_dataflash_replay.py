@@ -225,16 +225,25 @@ def test_conflicting_values_at_one_time_keep_the_first_and_are_counted(
     assert (report["conflicts"], report["duplicates"]) == (1, 0)
 
 
-def test_time_running_back_is_refused_at_that_record(
+def test_time_running_back_splits_the_log_at_that_record(
     tmp_path: Path, solo_config: SoloConfig
 ) -> None:
     rows = att_rows(simulated_flight(10.0, 50.0))
     rows = rows[:300] + [(r[0] - 5.0, *r[1:]) for r in rows[300:]]
     log = read_dataflash(write_att(tmp_path / "reboot.bin", rows))
-    with pytest.raises(
-        ReplayError, match=r"time goes back from 10\.980 s to 6\.000 s at sample 300 \(a reboot"
-    ):
+    spans = [(s.begins, round(s.start, 6), round(s.end, 6), s.samples) for s in log.segments]
+    assert spans == [("start", 5.0, 10.98, 300), ("time back", 6.0, 10.0, 201)]
+    with pytest.raises(ReplayError, match=r"the log has 2 segments, each on its own clock"):
         replay_flight(log, solo_config, FlightOptions())
+    # 7..9 s is on both clocks: which one is the user's to say
+    with pytest.raises(ReplayError, match=r"7:9 s is in segments 1, 2 .*--segment N"):
+        replay_flight(log, solo_config, FlightOptions(window="7:9"))
+    second = replay_flight(log, solo_config, FlightOptions(window="7:9", segment=2))
+    assert (
+        second.details["segment"]["segment"] == 2
+        and "segment 2 of 2" in second.details["window"]["how"]
+    )
+    np.testing.assert_allclose(second.passes[0].x1[0], np.radians(rows[300 + 50][4:]), atol=1e-6)
 
 
 def test_windows_by_mode(tmp_path: Path, solo_config: SoloConfig) -> None:
