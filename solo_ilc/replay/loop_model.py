@@ -7,16 +7,23 @@ made from the log.
 - ``auto``: as ``fly`` decides from the vehicle's parameters. The bundled simulator's paper
   loop (``SIM_INNER_LOOP`` = 0 with ``SIM_PID_*`` in the log) is eq. (53) with those gains:
   ``PaperCascadeModel`` and the ``controller`` gains (Table 2). Anything else is
-  ArduCopter's cascade, which eq. (53) does not describe: the loop is identified from the
-  window (logged desired attitude in, attitude and rates out) and learned over with the
+  ArduCopter's cascade, which eq. (53) does not describe, learned over with the
   ``arducopter`` profile's gains, an axis whose reference does not move learning as the
   profile says (``arducopter.learn_axes``: gently, by default), with S from the rates the
   profile names (``arducopter.rates``: the angles' forward difference by default) and the
-  Q-filter's ends as it says (``arducopter.qfilter_edges``);
-- ``params``: the same, refusing a log without SIM_* or ATC_* parameters;
-- ``identify``: the ArduCopter path whatever the parameters say;
+  Q-filter's ends as it says (``arducopter.qfilter_edges``). Its model, the first that
+  holds: identified from the window (logged desired attitude in, attitude and rates out)
+  where the window excites the loop; else the cascade set from the log's own parameters
+  (``param_model``: ATC_*, or STB_*/RATE_* of Copter 3.1-3.3), simulated and fitted; else,
+  for a log without them, the law's model fitted per axis on the axes the window does
+  move (below); else a refusal naming what is missing. The JSON's ``model.source`` says
+  which (``identified``, ``parameters``, ``identified per axis``);
+- ``params``: the paper loop from SIM_*, else the cascade from the log's parameters,
+  refusing a log that lacks them (naming the parameters);
+- ``identify``: the window's identification whatever the parameters say;
 - ``config``: the configuration's inner loop (``inner_loop``, eq. (53), with the inertia
-  estimate) and the ``controller`` gains.
+  estimate) and the ``controller`` gains; refused for a log whose parameters are
+  ArduCopter's loop (Table 2's gains diverge over it).
 
 Identification is ``fly``'s: ``control.identification.identify_loop`` (the law's
 second-order model and an ARX model of the loop, judged on held-out data), then
@@ -34,7 +41,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -44,7 +51,11 @@ from numpy.typing import NDArray
 from solo_ilc.config import ControllerConfig, SoloConfig
 from solo_ilc.configio import to_mapping
 from solo_ilc.control.angles import wrap_pi_array
-from solo_ilc.control.identification import IdentificationError, identify_loop
+from solo_ilc.control.identification import (
+    IdentificationError,
+    LoopIdentification,
+    identify_loop,
+)
 from solo_ilc.control.ilsmc import IlsmcGains, Rates
 from solo_ilc.control.inner_model import InnerLoopModel, PaperCascadeModel, SecondOrderLoopModel
 from solo_ilc.control.learning import QEdges
@@ -52,6 +63,7 @@ from solo_ilc.control.margin import learning_margin
 from solo_ilc.control.metrics import AXES
 from solo_ilc.control.pid import PidGains
 from solo_ilc.replay.errors import ReplayError
+from solo_ilc.replay.param_model import ParamsMissingError, identify_from_params, loop_params
 from solo_ilc.service.inner_loop import (
     AxisLearning,
     InnerLoopError,
@@ -159,6 +171,7 @@ class LoopChoice:
     warnings: tuple[str, ...] = ()
     axis: AxisLearning = field(default_factory=AxisLearning)  # per-axis gain and Q cutoff
     qfilter_edges: QEdges = "odd"
+    params_used: dict[str, float] | None = None  # the log's parameters the model was set from
 
     @property
     def gains(self) -> IlsmcGains:
@@ -176,16 +189,17 @@ class LoopChoice:
             "rates": self.rates,
             "fit": [f.as_dict() for f in self.fit],
             "margin": self.margin,
+            "params_used": self.params_used,
         }
 
 
-def _per_axis_model(fits: Fits, file: Path) -> SecondOrderLoopModel:
+def _per_axis_model(fits: Fits, file: Path, why: str) -> SecondOrderLoopModel:
     ok = [f for f in fits if f.identified]
     if not ok:
         raise ReplayError(
             file,
             "--model",
-            "the loop cannot be identified from this window: "
+            f"the loop cannot be identified from this window ({why}): "
             + "; ".join(f"{f.axis}: {f.why}" for f in fits),
         )
     # Axes that were not identified do not learn; any positive wn keeps the law defined.
@@ -195,45 +209,38 @@ def _per_axis_model(fits: Fits, file: Path) -> SecondOrderLoopModel:
     return SecondOrderLoopModel((wn[0], wn[1], wn[2]), (zeta[0], zeta[1], zeta[2]))
 
 
-def _identified(
-    config: SoloConfig, p: PassArrays, fits: Fits, reason: str, file: Path
+def _learning(
+    config: SoloConfig, p: PassArrays
+) -> tuple[ControllerConfig, Rates, AxisLearning, QEdges]:
+    """fly's learning setup over ArduCopter's loop: the ``arducopter`` profile."""
+    return (
+        controller_for("arducopter", config),
+        rates_for("arducopter", config),
+        axis_learning("arducopter", config, p.x1d),
+        qfilter_edges_for("arducopter", config),
+    )
+
+
+def _margin_checked(
+    ident: LoopIdentification,
+    source: str,
+    reason: str,
+    config: SoloConfig,
+    p: PassArrays,
+    fits: Fits,
+    file: Path,
+    warnings: tuple[str, ...] = (),
 ) -> LoopChoice:
-    controller = controller_for("arducopter", config)
-    rates = rates_for("arducopter", config)
-    axis = axis_learning("arducopter", config, p.x1d)
-    edges = qfilter_edges_for("arducopter", config)
-    moving = axis.learn_axes
-    try:
-        ident = identify_loop(p.u, p.x1, p.x2, p.dt, p.valid)
-    except IdentificationError as exc:
-        axes = (
-            moving[0] and fits[0].identified,
-            moving[1] and fits[1].identified,
-            moving[2] and fits[2].identified,
-        )
-        return LoopChoice(
-            _per_axis_model(fits, file),
-            "identified per axis",
-            reason,
-            controller,
-            axes,
-            fits,
-            rates,
-            warnings=(
-                f"the loop is not identifiable as fly identifies it ({exc}); fitted per axis "
-                "instead, and the learning margin checked at low frequency only",
-            ),
-            axis=axis,
-            qfilter_edges=edges,
-        )
-    choice = LoopChoice(ident.second_order, "identified", reason, controller, moving, fits, rates)
+    """The identified model with fly's margin check of the profile's gains over it."""
+    controller, rates, axis, edges = _learning(config, p)
+    gains = IlsmcGains(c=controller.c, mu=controller.mu, lam=controller.lam)
     report = learning_margin(
         ident.second_order,
-        choice.gains,
+        gains,
         ident.loop,
         lead=controller.learning_lead,
         qfilter_hz=controller.qfilter_hz,
-        learn_axes=moving,
+        learn_axes=axis.learn_axes,
         rates=rates,
     )
     if not report.ok:
@@ -246,16 +253,76 @@ def _identified(
     }
     return LoopChoice(
         ident.second_order,
-        "identified",
+        source,
         reason,
         controller,
-        moving,
+        axis.learn_axes,
         fits,
         rates,
         margin,
+        warnings=warnings,
         axis=axis,
         qfilter_edges=edges,
     )
+
+
+def _per_axis(
+    config: SoloConfig, p: PassArrays, fits: Fits, reason: str, why: str, file: Path
+) -> LoopChoice:
+    """The law's model fitted per axis on the window (only the axes it could fit learn)."""
+    controller, rates, axis, edges = _learning(config, p)
+    moving = axis.learn_axes
+    axes = (
+        moving[0] and fits[0].identified,
+        moving[1] and fits[1].identified,
+        moving[2] and fits[2].identified,
+    )
+    return LoopChoice(
+        _per_axis_model(fits, file, why),
+        "identified per axis",
+        reason,
+        controller,
+        axes,
+        fits,
+        rates,
+        warnings=(
+            f"the loop is not identifiable as fly identifies it ({why}); fitted per axis "
+            "instead, and the learning margin checked at low frequency only",
+        ),
+        axis=axis,
+        qfilter_edges=edges,
+    )
+
+
+def _from_params(
+    params: Mapping[str, float], config: SoloConfig, p: PassArrays, fits: Fits, file: Path, why: str
+) -> LoopChoice:
+    """ArduCopter's cascade set from the log's parameters, simulated and fitted (raises
+    ``ParamsMissingError`` naming what the log lacks)."""
+    lp = loop_params(params, config.vehicle.torque_limits())
+    try:
+        ident = identify_from_params(lp, config)
+    except IdentificationError as exc:
+        raise ReplayError(
+            file, "--model", f"the cascade the parameters describe cannot be fitted: {exc}"
+        ) from exc
+    reason = (
+        f"{why}ArduCopter's cascade (angle P, rate PID, input shaping, filters, limits) set "
+        f"from the log's {lp.names}, simulated at {lp.loop_rate_hz:g} Hz through fly's "
+        "identification excitation on the configured airframe (vehicle: inertia, torque "
+        "limits) and fitted to the law's model"
+    )
+    warnings: tuple[str, ...] = ()
+    if lp.assumed:
+        warnings = (f"parameters the log lacks, taken at their defaults: {', '.join(lp.assumed)}",)
+    choice = _margin_checked(ident, "parameters", reason, config, p, fits, file, warnings)
+    return replace(choice, params_used=lp.used)
+
+
+def _arducopter_log(params: Mapping[str, float]) -> bool:
+    """Whether the log's parameters show ArduCopter's own attitude loop."""
+    ardu = any(k.startswith(("ATC_", "STB_", "RATE_")) for k in params)
+    return ardu and int(params.get("SIM_INNER_LOOP", 1)) != 0
 
 
 def choose_model(
@@ -269,25 +336,56 @@ def choose_model(
     fits = fit_per_axis(p.u, p.x1, p.x2, p.dt, p.valid)
     all_axes = (True, True, True)
     if choice == "config":
+        if _arducopter_log(params):
+            raise ReplayError(
+                file,
+                "--model config",
+                "the log's parameters are ArduCopter's attitude loop (ATC_*/STB_*/RATE_*), "
+                "which eq. (53)'s PID model and the controller: gains do not describe (the "
+                "learning diverges over it): use --model auto, params or identify",
+            )
         il = config.inner_loop
         model = PaperCascadeModel(PidGains(il.kp, il.ki, il.kd), config.inertia_estimate, p.dt)
         reason = "the configuration's inner loop (eq. (53), inner_loop)"
         rates = rates_for("paper", config)
         return LoopChoice(model, "config", reason, config.controller, all_axes, fits, rates)
-    if choice == "params" and not any(k.startswith(("SIM_", "ATC_")) for k in params):
-        raise ReplayError(
-            file, "--model params", "the log has no SIM_* or ATC_* parameters to model from"
-        )
-    if choice in ("auto", "params"):
+    if choice == "identify":
         try:
-            loop = choose_inner_loop(dict(params), config)
-        except InnerLoopError as exc:
-            raise ReplayError(file, "--model", str(exc)) from exc
-        if loop.model is not None:
-            controller, rates = controller_for("paper", config), rates_for("paper", config)
-            return LoopChoice(loop.model, "params", loop.reason, controller, all_axes, fits, rates)
-        return _identified(config, p, fits, loop.reason, file)
-    return _identified(config, p, fits, "--model identify", file)
+            ident = identify_loop(p.u, p.x1, p.x2, p.dt, p.valid)
+        except IdentificationError as exc:
+            return _per_axis(config, p, fits, "--model identify", str(exc), file)
+        return _margin_checked(ident, "identified", "--model identify", config, p, fits, file)
+    try:
+        loop = choose_inner_loop(dict(params), config)
+    except InnerLoopError as exc:
+        raise ReplayError(file, "--model", str(exc)) from exc
+    if loop.model is not None:
+        controller, rates = controller_for("paper", config), rates_for("paper", config)
+        return LoopChoice(loop.model, "params", loop.reason, controller, all_axes, fits, rates)
+    if choice == "params":
+        try:
+            return _from_params(params, config, p, fits, file, "")
+        except ParamsMissingError as exc:
+            raise ReplayError(file, "--model params", str(exc)) from exc
+    # auto: the window's own identification, else the parameters, else a per-axis fit
+    try:
+        ident = identify_loop(p.u, p.x1, p.x2, p.dt, p.valid)
+    except IdentificationError as exc:
+        unidentified = str(exc)
+    else:
+        return _margin_checked(ident, "identified", loop.reason, config, p, fits, file)
+    try:
+        why = f"the window does not identify the loop ({unidentified}): "
+        return _from_params(params, config, p, fits, file, why)
+    except ParamsMissingError as exc:
+        if not any(f.identified for f in fits):
+            raise ReplayError(
+                file,
+                "--model auto",
+                f"no model of the loop: the window does not identify it ({unidentified}; per "
+                f"axis: {'; '.join(f'{f.axis}: {f.why}' for f in fits)}), and {exc}",
+            ) from exc
+        return _per_axis(config, p, fits, loop.reason, unidentified, file)
 
 
 def check_gain(choice: LoopChoice, file: Path) -> None:

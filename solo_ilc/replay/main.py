@@ -24,6 +24,7 @@ def flight_options(args: argparse.Namespace, partial: bool = False) -> FlightOpt
         max_gap=args.max_gap,
         partial=partial,
         model=args.model,
+        segment=args.segment,
     )
 
 
@@ -35,6 +36,9 @@ def _print_text(result: ReplayResult, written: str | None) -> None:
     w = result.details.get("window", {})
     if "how" in w:
         print(f"window: {w['how']}: {w['start']:.3f} .. {w['grid_end']:.3f} s")
+    m = result.details.get("model")
+    if m and "reason" in m:
+        print(f"model: {m['source']} ({m['kind']}): {m['reason']}")
     for w_ in result.warnings:
         print(f"warning: {w_}")
     print(f"{'pass':<28} {'axis':<6} {'ITAE deg s^2':>13} {'RMS deg':>9} {'max deg':>9}")
