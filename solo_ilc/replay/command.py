@@ -5,6 +5,7 @@ applied successively and must reproduce what each next log flew), or one ArduPil
 DataFlash (.bin) or telemetry (.tlog) flight. ``--out`` writes the result in the
 feedforward store's format (atomically; an existing file only with ``--force``); ``--json``
 prints the pass's TPI and what was read. A refusal says why, writes nothing and exits 2.
+``--list`` only says what a .bin/.tlog holds (``solo_ilc.replay.listing``).
 """
 
 from __future__ import annotations
@@ -60,6 +61,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="a pass cut short, aborted or damaged: refuse (default), or learn from what is there",
     )
     p.add_argument("--json", action="store_true", help="print one JSON document")
+    p.add_argument(
+        "--list",
+        action="store_true",
+        help="list a .bin/.tlog's segments, modes, streams, loop parameters and replayable "
+        "windows instead of replaying it",
+    )
     add_flight_arguments(p)
 
 

@@ -13,7 +13,8 @@ from solo_ilc.log import write_feedforward
 from solo_ilc.log.json_records import dumps
 from solo_ilc.replay.errors import ReplayError
 from solo_ilc.replay.flight_replay import FlightOptions
-from solo_ilc.replay.inputs import replay_logs
+from solo_ilc.replay.inputs import log_kind, read_flight, replay_logs
+from solo_ilc.replay.listing import inventory, render
 from solo_ilc.replay.result import ReplayResult
 
 
@@ -71,7 +72,27 @@ def _refusal(exc: ConfigError, as_json: bool) -> int:
     return 2
 
 
+def _list(args: argparse.Namespace) -> int:
+    """``--list``: what one .bin/.tlog holds; nothing is learned or written."""
+    try:
+        if len(args.logs) != 1 or log_kind(args.logs[0]) == "mcap":
+            raise ConfigError("--list", "", "lists one .bin or .tlog flight log")
+        for name in ("out", "window", "mode", "segment", "mission", "feedforward"):
+            if getattr(args, name) is not None:
+                raise ConfigError("--list", "", f"takes no --{name}: it only lists the log")
+        doc = inventory(read_flight(args.logs[0]))
+    except ConfigError as exc:
+        return _refusal(exc, args.json)
+    if args.json:
+        print_json(doc)
+    else:
+        print("\n".join(render(doc)))
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.list:
+        return _list(args)
     try:
         result = replay_logs(
             args.logs,
