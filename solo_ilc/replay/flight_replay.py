@@ -96,6 +96,20 @@ def _on_grid(
     )
 
 
+def _bandwidth(*streams: dict[str, Any]) -> dict[str, Any]:
+    """What the resampled pass can hold: the Nyquist frequency of the sparsest logged stream
+    (linear interpolation adds nothing the samples did not have)."""
+    worst = max(
+        (r for r in streams if r.get("median_interval")),
+        key=lambda r: r["median_interval"],
+        default=None,
+    )
+    if worst is None:
+        return {"hz": None, "why": "no stream with two samples"}
+    hz = 0.5 / worst["median_interval"]
+    return {"hz": hz, "why": f"half the {1 / worst['median_interval']:.2f} Hz of {worst['stream']}"}
+
+
 def _reference(
     log: FlightLog, xd: FloatArray, xd_ok: BoolArray, dt: float, start: Start | None
 ) -> tuple[Reference, str, float | None]:
@@ -198,6 +212,18 @@ def replay_flight(
         qfilter_edges=choice.qfilter_edges,
     )
     warnings: list[str] = list(choice.warnings)
+    bandwidth = _bandwidth(r_att, r_des)
+    if bandwidth["hz"] is not None and bandwidth["hz"] < (c.qfilter_hz or math.inf):
+        warnings.append(
+            f"the logged streams carry nothing above {bandwidth['hz']:.2f} Hz ({bandwidth['why']})"
+            f", below the Q-filter's {c.qfilter_hz:g} Hz: the learned term between them comes "
+            "from interpolation, not from the flight"
+        )
+    if log.desired.name.startswith("NAV_CONTROLLER_OUTPUT"):
+        warnings.append(
+            "desired yaw from NAV_CONTROLLER_OUTPUT.nav_bearing, which ArduCopter sends in "
+            "whole degrees: the yaw reference steps by up to 1 deg"
+        )
     j = 0
     if feedforward is not None:
         ff_path, ff_in = feedforward
@@ -266,6 +292,8 @@ def replay_flight(
             "attitude": r_att,
             "desired": r_des,
             "rates": r_rate,
+            "effective_bandwidth_hz": bandwidth["hz"],
+            "effective_bandwidth": bandwidth["why"],
         },
         "reference": "the mission's, from the window start"
         if start is not None
