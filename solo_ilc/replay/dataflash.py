@@ -1,13 +1,13 @@
 """ArduPilot DataFlash logs (.bin), read with pymavlink's DFReader.
 
-``mavutil.mavlink_connection(path)`` opens the file with ``DFReader_binary``, which indexes
-every record (pymavlink's own indexer) and builds each message type's format from the
-FMT/FMTU records. The few small messages (MODE, PARM) are read message by message with
-``recv_match``. The bulk streams (ATT, RATE: one record per loop at up to 400 Hz) are
-decoded in one go from the offsets DFReader found, with the struct format and
-multipliers DFReader derived: the same bytes and the same arithmetic as ``recv_match``
-(tests/replay compare every value), at a fraction of the cost of one Python object per
-record.
+pymavlink's ``DFReader_binary`` opens the file: it indexes every record (pymavlink's own
+indexer) and builds each message type's format from the FMT/FMTU records (its search for a
+GPS clock is skipped: see ``_reader_class``). The few small messages (MODE, PARM, MSG)
+are read message by message with ``recv_match``. The bulk streams (ATT, RATE: one record
+per loop at up to 400 Hz) are decoded in one go from the offsets DFReader found, with the
+struct format and multipliers DFReader derived: the same bytes and the same arithmetic as
+``recv_match`` (tests/replay compare every value), at a fraction of the cost of one Python
+object per record.
 
 Used: ATT.DesRoll/DesPitch/DesYaw (desired) and Roll/Pitch/Yaw (actual), degrees (the
 centidegree ints of older firmware are scaled by DFReader, or here where the format gives
@@ -24,6 +24,7 @@ clock jumps (``segments``). Any exception out of DFReader is a refusal naming th
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 import os
 import re
@@ -81,17 +82,36 @@ def _quiet_fd2() -> Iterator[None]:
         os.close(saved)
 
 
+@functools.cache
+def _reader_class() -> Any:
+    """DFReader_binary without its clock search: on opening it parses every record to find
+    a GPS time base (and Copter 3.1's GPS layout makes it raise AttributeError: TimeMS).
+    Replay never uses DFReader's timestamps: each record is timed by its own TimeUS or
+    TimeMS, time since boot, and a GPS week time is never a clock."""
+    from pymavlink import DFReader  # noqa: PLC0415 - heavy, only when a .bin is read
+
+    class BootClock(DFReader.DFReaderClock):  # type: ignore[misc]
+        def set_message_timestamp(self, m: Any) -> None:
+            m._timestamp = 0.0
+
+    class Reader(DFReader.DFReader_binary):  # type: ignore[misc]
+        def init_clock(self) -> None:
+            self.clock = BootClock()
+            self._rewind(keep_messages=True)
+
+    return Reader
+
+
 @contextlib.contextmanager
 def _pymavlink_open(path: Path) -> Iterator[Any]:
     """The DFReader for ``path``, closed after use."""
-    from pymavlink import mavutil  # noqa: PLC0415 - heavy, only when a .bin is read
-
+    reader = _reader_class()
     # DFReader prints a damaged format to stdout (where --json goes) before it raises, and
     # each record it cannot parse to stderr: the damage scan reports those with offsets
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         try:
             with _quiet_fd2():
-                log = mavutil.mavlink_connection(str(path))
+                log = reader(str(path), zero_time_base=True)
         except Exception as exc:  # a bare Exception for a damaged FMT record
             raise ReplayError(path, "", f"not readable as a DataFlash log: {exc}") from exc
         try:

@@ -213,7 +213,7 @@ def replay_flight(
     )
     warnings: list[str] = list(choice.warnings)
     bandwidth = _bandwidth(r_att, r_des)
-    if bandwidth["hz"] is not None and bandwidth["hz"] < (c.qfilter_hz or math.inf):
+    if bandwidth["hz"] is not None and c.qfilter_hz is not None and bandwidth["hz"] < c.qfilter_hz:
         warnings.append(
             f"the logged streams carry nothing above {bandwidth['hz']:.2f} Hz ({bandwidth['why']})"
             f", below the Q-filter's {c.qfilter_hz:g} Hz: the learned term between them comes "

@@ -51,7 +51,7 @@ from solo_ilc.replay.flight import (
     mode_spans,
     uncovered,
 )
-from solo_ilc.replay.segments import Segment, segment_of, split_segments
+from solo_ilc.replay.segments import Segment, split_segments
 from solo_ilc.replay.series import Series
 
 FloatArray = NDArray[np.float64]
@@ -235,18 +235,27 @@ class _Clock:
     segments: tuple[Segment, ...]
     offsets: tuple[float, ...]
 
-    def boot_time(self, receive: float, at: int) -> float:
-        """Boot time of a message received at ``receive``, stored at byte ``at``: the
+    def boot_times(self, receive: FloatArray, at: IntArray) -> FloatArray:
+        """Boot times of messages received at ``receive``, stored at bytes ``at``: the
         nearest ATTITUDE's time plus the receive times' difference (the same link delay),
-        within its segment."""
-        seg = segment_of(self.segments, at)
-        mine = self.segments[seg - 1].holds(self.at)
-        wall, t = self.wall[mine], self.t[mine]
-        i = int(np.clip(np.searchsorted(wall, receive), 1, max(wall.size - 1, 1)))
-        j = i - 1 if wall.size < 2 or abs(receive - wall[i - 1]) <= abs(wall[i] - receive) else i
-        if wall.size and abs(receive - wall[j]) <= NEAREST_S:
-            return float(t[j] + (receive - wall[j]))
-        return receive - self.offsets[seg - 1]
+        within the message's segment."""
+        out = np.empty(receive.shape)
+        for n, seg in enumerate(self.segments):
+            here = seg.holds(at)
+            mine = seg.holds(self.at)
+            wall, t = self.wall[mine], self.t[mine]
+            r = receive[here]
+            if wall.size == 0:
+                out[here] = r - self.offsets[n]
+                continue
+            order = np.argsort(wall, kind="stable")
+            wall, t = wall[order], t[order]
+            i = np.searchsorted(wall, r)
+            lo, hi = np.clip(i - 1, 0, wall.size - 1), np.clip(i, 0, wall.size - 1)
+            j = np.where(np.abs(r - wall[lo]) <= np.abs(wall[hi] - r), lo, hi)
+            near = np.abs(r - wall[j]) <= NEAREST_S
+            out[here] = np.where(near, t[j] + (r - wall[j]), r - self.offsets[n])
+        return out
 
 
 def _clock(att_pairs: list[tuple[int, Any]], size: int) -> tuple[_Clock, str]:
@@ -308,7 +317,10 @@ def _desired(
         )
         return Series(
             "NAV_CONTROLLER_OUTPUT.nav_roll/nav_pitch/nav_bearing",
-            np.array([clock.boot_time(m._timestamp, o) for o, m in nav], dtype=np.float64),
+            clock.boot_times(
+                np.array([m._timestamp for _, m in nav], dtype=np.float64),
+                np.array([o for o, _ in nav], dtype=np.int64),
+            ),
             np.radians([(m.nav_roll, m.nav_pitch, m.nav_bearing) for _, m in nav]),
             True,
             np.array([o for o, _ in nav], dtype=np.int64),
@@ -386,8 +398,12 @@ def _flight(p: Path, r: _Reader, counts: dict[str, int], mavutil: Any) -> Flight
         if (m.get_srcSystem(), m.get_srcComponent()) == (sysid, compid)
         and m.autopilot != AUTOPILOT_INVALID
     ]
+    beat_t = clock.boot_times(
+        np.array([m._timestamp for _, m in beats], dtype=np.float64),
+        np.array([o for o, _ in beats], dtype=np.int64),
+    )
     changes = [
-        ModeChange(clock.boot_time(m._timestamp, o), int(m.custom_mode), o) for o, m in beats
+        ModeChange(float(t), int(m.custom_mode), o) for t, (o, m) in zip(beat_t, beats, strict=True)
     ]
     modes = mode_spans(changes, clock.segments, mavutil.mode_mapping_acm, held=False)
     params = {
