@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from solo_ilc.replay.segments import Segment
-from solo_ilc.replay.series import Series
+from solo_ilc.replay.series import RESTART_S, Series
 
 IntArray = NDArray[np.int64]
 FlightFormat = Literal["dataflash", "tlog"]
@@ -150,14 +150,21 @@ class FlightLog:
     positions: Mapping[str, IntArray] = field(default_factory=dict)
 
     def only(self, number: int) -> FlightLog:
-        """The log as segment ``number`` has it: its samples, modes and damage only."""
+        """The log as segment ``number`` has it: its samples, modes and damage only. A
+        sample stored in the segment's bytes but timed off its clock (a record of the
+        previous clock written after that clock's last attitude) is not the segment's."""
         seg = self.segments[number - 1]
         a, b = seg.first_byte, seg.end_byte
+
+        def mine(s: Series) -> Series:
+            s = s.stored_in(a, b)
+            return s.where((s.t >= seg.start - RESTART_S) & (s.t <= seg.end + RESTART_S))
+
         return replace(
             self,
-            attitude=self.attitude.stored_in(a, b),
-            desired=self.desired.stored_in(a, b),
-            rates=None if self.rates is None else self.rates.stored_in(a, b),
+            attitude=mine(self.attitude),
+            desired=mine(self.desired),
+            rates=None if self.rates is None else mine(self.rates),
             modes=tuple(m for m in self.modes if m.segment == number),
             damage=tuple(d for d in self.damage if d.start < b and d.end > a),
             segments=(seg,),

@@ -34,7 +34,8 @@ Begins = Literal["start", "reboot", "time back", "time forward"]
 @dataclass(frozen=True)
 class Segment:
     """Records stored in bytes [first_byte, end_byte), their attitude clock spanning
-    [start, end] s; ``begins`` says why the segment starts where it does."""
+    [start, end] s; ``begins`` says why the segment starts where it does. A segment runs
+    from just after the previous one's last attitude sample to just after its own."""
 
     number: int  # from 1, in file order
     first_byte: int
@@ -91,8 +92,10 @@ def split_segments(
         begins: Begins = "start"
         if a > 0:
             begins = "reboot" if boot[a] else ("time back" if t[a] < t[a - 1] else "time forward")
-        first = 0 if a == 0 else int(at[a])
-        end = size if b == t.size else int(at[b])
+        # the records stored after a segment's last attitude sample belong to the next
+        # segment (a new boot's first heartbeats and parameters come before its ATTITUDE)
+        first = 0 if a == 0 else int(at[a - 1]) + 1
+        end = size if b == t.size else int(at[b - 1]) + 1
         # order by the segment's own clock: a reordered sample may sit at either end
         out.append(
             Segment(n + 1, first, end, float(np.min(t[a:b])), float(np.max(t[a:b])), b - a, begins)

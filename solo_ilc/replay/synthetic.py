@@ -19,10 +19,10 @@ from __future__ import annotations
 import math
 import struct
 import types
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -50,6 +50,20 @@ RATE = ("Qffffffffffff", "TimeUS,RDes,R,ROut,PDes,P,POut,YDes,Y,YOut,ADes,A,AOut
 MODE = ("QMBB", "TimeUS,Mode,ModeNum,Rsn")
 PARM = ("QNff", "TimeUS,Name,Value,Default")
 MSG = ("QZ", "TimeUS,Message")
+# Copter 3.3 (the layouts of ../shared/logs' log171.bin): TimeMS, no AEKF; GPS's TimeMS is
+# GPS time of week, not boot time.
+ATT_33 = ("IccccCCCC", "TimeMS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw,ErrRP,ErrYaw")
+RATE_33 = ("Iffffffffffff", "TimeMS,RDes,R,ROut,PDes,P,POut,YDes,Y,YOut,ADes,A,AOut")
+MODE_33 = ("IMB", "TimeMS,Mode,ModeNum")
+PARM_33 = ("Nf", "Name,Value")
+MSG_33 = ("Z", "Message")
+GPS_33 = ("BIHBcLLeeEefI", "Status,TimeMS,Week,NSats,HDop,Lat,Lng,RelAlt,Alt,Spd,GCrs,VZ,T")
+# Copter 3.1: the pilot's desired roll and pitch (RollIn, PitchIn), the heading target
+# (NavYaw; YawIn is the pilot's yaw rate), a MODE without time, a GPS timed as "Time".
+ATT_31 = ("IccccCCC", "TimeMS,RollIn,Roll,PitchIn,Pitch,YawIn,Yaw,NavYaw")
+MODE_31 = ("Mh", "Mode,ThrCrs")
+GPS_31 = ("BIHBcLLeeEe", "Status,Time,Week,NSats,HDop,Lat,Lng,RelAlt,Alt,Spd,GCrs")
+GPS_WEEK_MS = 388_800_000  # Thursday noon: GPS time of week, far from any boot time
 
 
 class DataflashWriter:
@@ -133,6 +147,69 @@ def _wrap360(deg: FloatArray) -> FloatArray:
     return np.mod(deg, 360.0)
 
 
+Layout = Literal["4", "4.5", "3.3", "3.1"]
+_LAYOUTS: dict[str, dict[str, tuple[str, str]]] = {
+    "4": {"MSG": MSG, "PARM": PARM, "MODE": MODE, "ATT": ATT_CENTIDEG, "RATE": RATE},
+    "4.5": {"MSG": MSG, "PARM": PARM, "MODE": MODE, "ATT": ATT_FLOAT, "RATE": RATE},
+    "3.3": {
+        "MSG": MSG_33, "PARM": PARM_33, "MODE": MODE_33, "ATT": ATT_33, "RATE": RATE_33,
+        "GPS": GPS_33,
+    },
+    "3.1": {"MSG": MSG_33, "PARM": PARM_33, "MODE": MODE_31, "ATT": ATT_31, "GPS": GPS_31},
+}  # fmt: skip
+_FIRMWARE = {"4": "ArduCopter V4.0.7", "4.5": "ArduCopter V4.5.7", "3.3": "APM:Copter V3.3"}
+
+
+def _stamp(layout: str, t: float) -> tuple[int, ...]:
+    """A record's leading time field: TimeUS, TimeMS, or none (Copter 3.1's MODE)."""
+    return (round(t * 1e6),) if layout.startswith("4") else (round(t * 1e3),)
+
+
+def _att_row(layout: str, d: FloatArray, a: FloatArray) -> list[Any]:
+    """ATT's fields after the time, from desired and actual attitude (deg, yaw in 0..360)."""
+    if layout == "4.5":
+        return [d[0], a[0], d[1], a[1], d[2], a[2], 1]
+    c = [int(v) for v in np.round(np.array([d[0], a[0], d[1], a[1], d[2], a[2]]) * 100)]
+    c[4], c[5] = c[4] % 36000, c[5] % 36000
+    if layout == "3.1":  # RollIn, Roll, PitchIn, Pitch, YawIn (a rate: 0), Yaw, NavYaw
+        return [c[0], c[1], c[2], c[3], 0, c[5], c[4]]
+    return [*c, 0, 0] + ([1] if layout == "4" else [])
+
+
+def _records(
+    w: DataflashWriter,
+    layout: str,
+    flight: Flight,
+    k: int,
+    pending: list[tuple[float, int]],
+    rate: bool,
+) -> None:
+    """The records of source sample k: MODE changes due by then, GPS once a second, ATT,
+    RATE."""
+    t = float(flight.t[k])
+    while pending and pending[0][0] <= t + 1e-9:
+        t_mode, number = pending.pop(0)
+        if layout == "3.1":
+            w.write("MODE", number, 0)
+        else:
+            w.write(
+                "MODE", *_stamp(layout, t_mode), number, number, *([1] if layout[0] == "4" else [])
+            )
+    if "GPS" in _LAYOUTS[layout] and k % 10 == 0:
+        week_ms = GPS_WEEK_MS + round(t * 1e3)
+        # fix 3D, 9 satellites, HDop 0.8 (centi); position and speed raw zeros
+        fields = [3, week_ms, 1850, 9, 80, 0, 0, 0, 0, 0, 0]
+        w.write("GPS", *fields, *([0.0, 0] if layout == "3.3" else []))
+    des = np.degrees(flight.desired[k])
+    act = np.degrees(flight.actual[k])
+    des[2], act[2] = des[2] % 360.0, act[2] % 360.0
+    w.write("ATT", *_stamp(layout, t), *_att_row(layout, des, act))
+    if rate and "RATE" in _LAYOUTS[layout]:
+        r = np.degrees(flight.rates[k])
+        us = _stamp(layout, t + 50e-6)
+        w.write("RATE", *us, 0.0, r[0], 0.0, 0.0, r[1], 0.0, 0.0, r[2], 0.0, 0.0, 0.0, 0.0)
+
+
 def write_bin(
     path: str | Path,
     flight: Flight,
@@ -141,40 +218,35 @@ def write_bin(
     params: Mapping[str, float] | None = None,
     float_att: bool = False,
     rate: bool = True,
+    layout: Layout = "4",
+    wrap_at: float | None = None,
 ) -> Path:
-    """A DataFlash log of ``flight``: MSG, PARM, MODE, ATT (centidegree ints as ArduCopter
-    4.0-4.4 logs them, or floats as 4.5 does) and RATE, in time order."""
+    """A DataFlash log of ``flight``: MSG, PARM, MODE, ATT and RATE (and GPS, timed by GPS
+    week time, in the 3.x layouts), in time order. ``layout``: 4.0-4.4 (centidegree ints,
+    TimeUS), 4.5 (floats; or ``float_att``), 3.3 (TimeMS), 3.1 (TimeMS, RollIn/PitchIn/
+    NavYaw, a MODE without time, no RATE). ``wrap_at``: stored as a circular log's copy
+    is, the records from that time on first, then the older ones (the clock jumps back)."""
+    lay = "4.5" if float_att else layout
     w = DataflashWriter()
-    att_layout = ATT_FLOAT if float_att else ATT_CENTIDEG
-    for name, (layout, cols) in (
-        ("MSG", MSG), ("PARM", PARM), ("MODE", MODE), ("ATT", att_layout), ("RATE", RATE)
-    ):  # fmt: skip
-        w.define(name, layout, cols)
-    w.write("MSG", 0, b"ArduCopter V4.5.7 (synthetic)")
+    for name, (fmt, cols) in _LAYOUTS[lay].items():
+        w.define(name, fmt, cols)
+    head = _stamp(lay, 0.0) if lay.startswith("4") else ()
+    w.write("MSG", *head, f"{_FIRMWARE.get(lay, 'ArduCopter V3.1.5')} (synthetic)".encode())
     for name, value in (params or {}).items():
-        w.write("PARM", 0, name.encode(), float(value), float(value))
+        extra = [float(value)] if lay.startswith("4") else []
+        w.write("PARM", *head, name.encode(), float(value), *extra)
+    order = list(range(flight.t.shape[0]))
+    if wrap_at is not None:
+        order = [k for k in order if flight.t[k] >= wrap_at] + [
+            k for k in order if flight.t[k] < wrap_at
+        ]
     pending = sorted(modes)
-    des = np.degrees(flight.desired)
-    act = np.degrees(flight.actual)
-    des[:, 2], act[:, 2] = _wrap360(des[:, 2]), _wrap360(act[:, 2])
-    rates = np.degrees(flight.rates)
-    scale = 1.0 if float_att else 100.0
-    for k in range(flight.t.shape[0]):
-        us = round(flight.t[k] * 1e6)
-        while pending and pending[0][0] * 1e6 <= us:
-            t_mode, number = pending.pop(0)
-            w.write("MODE", round(t_mode * 1e6), number, number, 1)
-        d, a = des[k] * scale, act[k] * scale
-        if not float_att:
-            d, a = np.round(d), np.round(a)
-            d[2], a[2] = d[2] % 36000, a[2] % 36000
-        if float_att:
-            w.write("ATT", us, d[0], a[0], d[1], a[1], d[2], a[2], 1)
-        else:
-            w.write("ATT", us, *(int(v) for v in (d[0], a[0], d[1], a[1], d[2], a[2])), 0, 0, 1)
-        if rate:
-            r = rates[k]
-            w.write("RATE", us + 50, 0.0, r[0], 0.0, 0.0, r[1], 0.0, 0.0, r[2], 0.0, 0.0, 0.0, 0.0)
+    for k in order:
+        # a mode change is stored with the records of its time (in a wrapped log too)
+        due = [
+            m for m in pending if m[0] <= flight.t[k] + 1e-9 and (k == 0 or m[0] > flight.t[k - 1])
+        ]
+        _records(w, lay, flight, k, due, rate)
     p = Path(path)
     p.write_bytes(bytes(w.data))
     return p
@@ -192,26 +264,17 @@ class TlogWriter:
         self.data += struct.pack(">Q", usec) + bytes(msg.pack(self.mav))
 
 
-def write_tlog(
-    path: str | Path,
+def _tlog_flight(
+    w: TlogWriter,
     flight: Flight,
-    *,
-    desired: str | None = "ATTITUDE_TARGET",
-    modes: Iterable[tuple[float, int]] = (),
-    params: Mapping[str, float] | None = None,
-    wall0: float = 1.7e9,
-    latency: float = 0.004,
-) -> Path:
-    """A tlog of ``flight`` as a ground station records it: HEARTBEAT at 1 Hz (custom_mode
-    from ``modes``), ATTITUDE and the ``desired`` message (ATTITUDE_TARGET,
-    NAV_CONTROLLER_OUTPUT or None) per sample, PARAM_VALUE once; received ``latency`` s
-    after the vehicle's time, on a wall clock starting at ``wall0``."""
-    w = TlogWriter()
+    desired: str | None,
+    modes: Iterable[tuple[float, int]],
+    wall0: float,
+    latency: float,
+) -> None:
     m = w.mav
     mode_list = sorted(modes)
     next_beat = float(flight.t[0])
-    for name, value in (params or {}).items():
-        w.write(m.param_value_encode(name.encode(), value, 9, 1, 0), wall0 + flight.t[0])
     for k in range(flight.t.shape[0]):
         t = float(flight.t[k])
         ms = round(t * 1000)
@@ -231,6 +294,37 @@ def write_tlog(
             bearing = int(math.fmod(dd[2], 360.0))  # ArduCopter: int16 of the float, truncated
             msg = m.nav_controller_output_encode(dd[0], dd[1], bearing, 0, 0, 0.0, 0.0, 0.0)
             w.write(msg, recv + 0.0001)
+
+
+def write_tlog(
+    path: str | Path,
+    flight: Flight | Sequence[Flight],
+    *,
+    desired: str | None = "ATTITUDE_TARGET",
+    modes: Iterable[tuple[float, int]] = (),
+    params: Mapping[str, float] | None = None,
+    wall0: float = 1.7e9,
+    latency: float = 0.004,
+    reboot_s: float = 20.0,
+) -> Path:
+    """A tlog of ``flight`` as a ground station records it: HEARTBEAT at 1 Hz (custom_mode
+    from ``modes``), ATTITUDE and the ``desired`` message (ATTITUDE_TARGET,
+    NAV_CONTROLLER_OUTPUT or None) per sample, PARAM_VALUE once; received ``latency`` s
+    after the vehicle's time, on a wall clock starting at ``wall0``. Several flights are
+    boots of the vehicle, one after the other, the log open across the reboots: each
+    flight's times are since its own boot, the wall clock runs on (``reboot_s`` between
+    one boot's last message and the next's first), ``modes`` apply to every boot."""
+    w = TlogWriter()
+    flights = [flight] if isinstance(flight, Flight) else list(flight)
+    mode_list = sorted(modes)
+    for name, value in (params or {}).items():
+        w.write(w.mav.param_value_encode(name.encode(), value, 9, 1, 0), wall0 + flights[0].t[0])
+    end: float | None = None
+    for f in flights:
+        if end is not None:
+            wall0 = end + reboot_s - float(f.t[0])
+        _tlog_flight(w, f, desired, mode_list, wall0, latency)
+        end = wall0 + float(f.t[-1])
     p = Path(path)
     p.write_bytes(bytes(w.data))
     return p
