@@ -29,8 +29,10 @@ clock is mapped onto each segment's boot time with that segment's own offset.
 from __future__ import annotations
 
 import contextlib
+import importlib
 import math
 import os
+import struct
 from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -131,21 +133,33 @@ class _Reader:
         c = self.conn
         return {c.id_to_name[i]: int(n) for i, n in c.counts.items() if n}
 
-    def read(self) -> None:
+    def read(self, parser: Any) -> None:
+        """Decode the wanted frames at the offsets mavmmaplog indexed, straight from the
+        mapped file with ``parser`` (a MAVLink 2 parser, which decodes both versions and
+        checks each frame's CRC): the same messages ``recv_msg`` gives, without feeding
+        its parser byte by byte (two thirds of the read)."""
         c = self.conn
         if c.data_map is None:
             return  # an empty file: mavmmaplog indexes nothing (and has no name_to_id)
         ids = [c.name_to_id[w] for w in WANTED if w in c.name_to_id]
-        offs = sorted(o for i in ids for o in c.offsets[i])
-        for ofs in offs:
-            c.f.seek(ofs)
-            m = c.recv_msg()
-            if m is None:
-                break
-            kind = m.get_type()
-            if kind == "BAD_DATA":
+        offs = np.array(sorted(o for i in ids for o in c.offsets[i]), dtype=np.int64)
+        data = np.frombuffer(c.data_map, dtype=np.uint8)
+        try:
+            offs = offs[offs + STAMP + 3 <= self.size]
+            ends = offs + _frame_lengths(data, offs)
+        finally:
+            del data
+        for ofs, end in zip(offs.tolist(), ends.tolist(), strict=True):
+            if end > self.size:
+                break  # the last frame, cut short: a note of the damage scan
+            try:
+                m = parser.decode(bytearray(c.data_map[ofs + STAMP : end]))
+            except Exception:  # a CRC, length or field the frame's bytes fail: damage
                 self.bad.append(ofs)
-            elif kind in self.msgs:
+                continue
+            m._timestamp = struct.unpack_from(">Q", c.data_map, ofs)[0] * 1e-6
+            kind = m.get_type()
+            if kind in self.msgs:
                 self.msgs[kind].append((ofs, m))
 
     def damage(
@@ -206,7 +220,8 @@ def read_tlog(path: str | Path) -> FlightLog:
             raise ReplayError(p, "", f"not readable as a tlog: {exc}") from exc
         try:
             r = _Reader(p, conn)
-            r.read()
+            dialect = importlib.import_module(f"pymavlink.dialects.v20.{mavutil.current_dialect}")
+            r.read(dialect.MAVLink(None))
             counts = r.counts() if conn.data_map is not None else {}
             return _flight(p, r, counts, mavutil)
         except ReplayError:
@@ -263,8 +278,13 @@ def _clock(att_pairs: list[tuple[int, Any]], size: int) -> tuple[_Clock, str]:
     t = np.array([m.time_boot_ms for _, m in att_pairs], dtype=np.float64) / 1000.0
     wall = np.array([m._timestamp for _, m in att_pairs], dtype=np.float64)
     off = wall - t
+    # a reboot moves the offset for good; one frame whose receive stamp is damaged (it is
+    # outside the frame's CRC) moves it for that frame only: a running median of five
+    # keeps the step and drops the outlier
+    padded = np.pad(off, 2, mode="edge")
+    steady = np.median(np.lib.stride_tricks.sliding_window_view(padded, 5), axis=1)
     reboot = np.zeros(t.shape, dtype=np.bool_)
-    reboot[1:] = np.abs(np.diff(off)) > REBOOT_OFFSET_S
+    reboot[1:] = np.abs(np.diff(steady)) > REBOOT_OFFSET_S
     segments = split_segments(t, at, size, reboot)
     offsets, spreads = [], []
     for seg in segments:
