@@ -192,7 +192,8 @@ def replay_flight(
     if not np.any(valid):
         raise ReplayError(log.path, "window", "no sample in the window has every stream valid")
     u_filled = fill_for_reference(xd, okd) if np.any(okd) else np.array(ref.x1d)
-    arrays = PassArrays(ref.x1d, u_filled[:n], x1[:n], x2[:n], dt, valid & okd[:n])
+    bandwidth = _bandwidth(r_att, r_des)
+    arrays = PassArrays(ref.x1d, u_filled[:n], x1[:n], x2[:n], dt, valid & okd[:n], bandwidth["hz"])
     choice = choose_model(options.model, log.params, config, arrays, log.path)
     check_gain(choice, log.path)
     c = choice.controller
@@ -212,7 +213,6 @@ def replay_flight(
         qfilter_edges=choice.qfilter_edges,
     )
     warnings: list[str] = list(choice.warnings)
-    bandwidth = _bandwidth(r_att, r_des)
     if bandwidth["hz"] is not None and c.qfilter_hz is not None and bandwidth["hz"] < c.qfilter_hz:
         warnings.append(
             f"the logged streams carry nothing above {bandwidth['hz']:.2f} Hz ({bandwidth['why']})"

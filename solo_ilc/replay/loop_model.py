@@ -115,10 +115,17 @@ Fits = tuple[AxisFit, AxisFit, AxisFit]
 
 
 def fit_per_axis(
-    u: FloatArray, x1: FloatArray, x2: FloatArray, dt: float, valid: BoolArray
+    u: FloatArray,
+    x1: FloatArray,
+    x2: FloatArray,
+    dt: float,
+    valid: BoolArray,
+    bandwidth_hz: float | None = None,
 ) -> Fits:
     """G and a per axis by least squares over the valid one-step pairs; an axis whose
-    target hardly moves or whose fit explains little is marked, not refused."""
+    target hardly moves or whose fit explains little is marked, not refused, and so is a
+    fit whose natural frequency is beyond ``bandwidth_hz`` (the logged samples' Nyquist:
+    a 10 Hz log cannot show a 16 Hz loop; interpolated samples fit one anyway)."""
     rows = np.flatnonzero(valid[:-1] & valid[1:])
     fits = []
     for i in range(3):
@@ -141,6 +148,11 @@ def fit_per_axis(
             why = f"G = {g:.3g} is not positive"
         elif r2 < MIN_R2:
             why = f"the fit explains little (R^2 = {r2:.2f} < {MIN_R2})"
+        elif bandwidth_hz is not None and math.sqrt(g) > 2 * math.pi * bandwidth_hz:
+            why = (
+                f"wn = {math.sqrt(g):.1f} rad/s is beyond what the logged samples can show "
+                f"({bandwidth_hz:.2f} Hz)"
+            )
         fits.append(AxisFit(AXES[i], float(g), float(a), r2, excitation, why))
     return fits[0], fits[1], fits[2]
 
@@ -156,6 +168,7 @@ class PassArrays:
     x2: FloatArray
     dt: float
     valid: BoolArray
+    bandwidth_hz: float | None = None  # what the logged samples can show (None: the grid's)
 
 
 @dataclass(frozen=True)
@@ -333,7 +346,7 @@ def choose_model(
     file: Path,
 ) -> LoopChoice:
     """The model and gains ``choice`` asks for, for the pass ``p`` of a log with ``params``."""
-    fits = fit_per_axis(p.u, p.x1, p.x2, p.dt, p.valid)
+    fits = fit_per_axis(p.u, p.x1, p.x2, p.dt, p.valid, p.bandwidth_hz)
     all_axes = (True, True, True)
     if choice == "config":
         if _arducopter_log(params):

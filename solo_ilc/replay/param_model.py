@@ -31,7 +31,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from sitl.vehicle.inner_arducopter import ArduCopterGains, ArduCopterInnerLoop
 from solo_ilc.config import SoloConfig
@@ -43,7 +42,6 @@ from solo_ilc.control.identification import (
 )
 from solo_ilc.control.plant import AttitudePlant
 
-FloatArray = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
 AXES = ("RLL", "PIT", "YAW")
 ACCEL = ("R", "P", "Y")
@@ -188,7 +186,7 @@ def _max_step(g: ArduCopterGains, loop_rate_hz: float) -> Vec3:
 
 
 @functools.lru_cache(maxsize=8)
-def _simulate(
+def _identified(
     gains: ArduCopterGains,
     loop_rate_hz: float,
     inertia: Vec3,
@@ -196,9 +194,10 @@ def _simulate(
     lean: float,
     yaw: float,
     body: float,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(targets, x1, x2) of fly's excitation flown open loop from hover through the
-    cascade at its loop rate on the airframe, one row per control sample."""
+) -> LoopIdentification:
+    """fly's excitation flown open loop from hover through the cascade at its loop rate on
+    the airframe, and the loop fitted to it (the same parameters give the same model: a
+    session replaying several windows of one log simulates once)."""
     ticks = max(1, round(dt * loop_rate_hz))
     tick = dt / ticks
     ex = excitation(dt, lean, yaw_budget=yaw, body=body, max_step=_max_step(gains, loop_rate_hz))
@@ -215,23 +214,21 @@ def _simulate(
         for _ in range(ticks):
             torque = inner.update(target, zero, y1, y2)
             y1, y2 = plant.step(y1, y2, torque, zero)
-    return np.asarray(ex.offsets), x1, x2
+    if not (np.all(np.isfinite(x1)) and np.all(np.isfinite(x2))):
+        raise IdentificationError("the simulated cascade diverged")
+    return identify_loop(np.asarray(ex.offsets), x1, x2, dt)
 
 
 def identify_from_params(lp: LoopParams, config: SoloConfig) -> LoopIdentification:
     """The law's model of the cascade ``lp`` describes, fitted to the simulated excitation
     as fly fits a flown one; raises ``IdentificationError`` if even that cannot be fitted."""
     prof = config.arducopter
-    dt = config.controller.dt
-    u, x1, x2 = _simulate(
+    return _identified(
         lp.gains,
         lp.loop_rate_hz,
         config.vehicle.inertia,
-        dt,
+        config.controller.dt,
         math.radians(prof.excitation_lean_deg),
         math.radians(prof.excitation_yaw_deg),
         prof.excitation_s,
     )
-    if not (np.all(np.isfinite(x1)) and np.all(np.isfinite(x2))):
-        raise IdentificationError("the simulated cascade diverged")
-    return identify_loop(u, x1, x2, dt)
