@@ -12,8 +12,7 @@ from typing import Any
 
 from solo_ilc.configio import ConfigError
 from solo_ilc.log.atomic import atomic_write
-from solo_ilc.replay import FlightOptions
-from solo_ilc.replay.main import print_json
+from solo_ilc.replay.main import flight_options, print_json
 from solo_ilc.report.collect import Entry, collect
 from solo_ilc.report.figures import itae_figure, pass_figure
 from solo_ilc.report.page import render
@@ -62,14 +61,7 @@ def make_report(entries: list[Entry], out: Path, title: str) -> Report:
 
 
 def run(args: argparse.Namespace) -> int:
-    options = FlightOptions(
-        window=args.window,
-        mode=args.mode,
-        max_gap=args.max_gap,
-        partial=True,
-        model=args.model,
-        segment=args.segment,
-    )
+    options = flight_options(args, partial=True)
     try:
         entries = collect(
             args.inputs,
