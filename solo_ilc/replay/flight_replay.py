@@ -33,7 +33,13 @@ from solo_ilc.mission import MissionReference, StartState
 from solo_ilc.mission.mission_reference import reference_digest
 from solo_ilc.replay.errors import ReplayError
 from solo_ilc.replay.flight import FlightLog
-from solo_ilc.replay.loop_model import ModelChoice, PassArrays, check_gain, choose_model
+from solo_ilc.replay.loop_model import (
+    LoopChoice,
+    ModelChoice,
+    PassArrays,
+    check_gain,
+    choose_model,
+)
 from solo_ilc.replay.result import ReplayResult
 from solo_ilc.replay.series import (
     Series,
@@ -44,7 +50,7 @@ from solo_ilc.replay.series import (
     resample,
 )
 from solo_ilc.replay.trace import PassTrace
-from solo_ilc.replay.window import choose_window
+from solo_ilc.replay.window import Window, choose_window
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -130,6 +136,124 @@ def _reference(
     return m.reference, m.digest, anchor
 
 
+def _pass_length(window: Window, dt: float, start: Start | None, file: Path) -> tuple[int, int]:
+    """(pass samples n, grid samples n + 2): the mission's length, or the window's."""
+    if start is not None:
+        n = start.mission.n
+        if window.start + (n + 1) * dt > window.end + 1e-9:
+            raise ReplayError(
+                file,
+                "window",
+                f"the mission needs {n} samples ({(n + 1) * dt:.2f} s with the reference's "
+                f"two more) from {window.start:.3f} s, the window ends at {window.end:.3f} s",
+            )
+        return n, n + 2
+    grid_n = math.floor((window.end - window.start) / dt + 1e-9) + 1
+    if grid_n - 2 < 3:
+        raise ReplayError(file, "window", f"{window.end - window.start:.3f} s is too short")
+    return grid_n - 2, grid_n
+
+
+def _learner(choice: LoopChoice, ref: Reference, angle_max: float | None) -> IlsmcLearner:
+    """ILSMC with the chosen model and gains, as fly would learn over this loop."""
+    c = choice.controller
+    return IlsmcLearner(
+        gains=choice.gains,
+        model=choice.model,
+        reference=ref,
+        u_ilc_limit=c.u_ilc_limit,
+        lead=c.learning_lead,
+        learn_axes=choice.learn_axes,
+        qfilter_hz=c.qfilter_hz,
+        lean_limit=math.inf if angle_max is None else math.radians(angle_max / 100.0),
+        rates=choice.rates,
+        axis_lam=choice.axis.axis_lam,
+        axis_qfilter_hz=choice.axis.axis_qfilter_hz,
+        qfilter_edges=choice.qfilter_edges,
+    )
+
+
+def _stream_warnings(
+    log: FlightLog, bandwidth: dict[str, Any], qfilter_hz: float | None
+) -> list[str]:
+    """What the logged streams cannot carry: frequencies above their Nyquist, and the
+    whole-degree yaw of nav_bearing."""
+    out = []
+    hz = bandwidth["hz"]
+    if hz is not None and qfilter_hz is not None and hz < qfilter_hz:
+        out.append(
+            f"the logged streams carry nothing above {hz:.2f} Hz ({bandwidth['why']}), below "
+            f"the Q-filter's {qfilter_hz:g} Hz: the learned term between them comes from "
+            "interpolation, not from the flight"
+        )
+    if log.desired.name.startswith("NAV_CONTROLLER_OUTPUT"):
+        out.append(
+            "desired yaw from NAV_CONTROLLER_OUTPUT.nav_bearing, which ArduCopter sends in "
+            "whole degrees: the yaw reference steps by up to 1 deg"
+        )
+    return out
+
+
+def _learning(choice: LoopChoice, learner: IlsmcLearner, j: int) -> dict[str, Any]:
+    c = choice.controller
+    return {
+        "c": list(c.c),
+        "mu": c.mu,
+        "lambda": c.lam,
+        "u_ilc_limit": c.u_ilc_limit,
+        "lead": c.learning_lead,
+        "qfilter_hz": c.qfilter_hz,
+        "axis_lambda": learner.axis_lam,
+        "axis_qfilter_hz": learner.axis_qfilter_hz,
+        "qfilter_edges": learner.qfilter_edges,
+        "rates": choice.rates,
+        "from_iteration": j,
+    }
+
+
+def _resume(
+    learner: IlsmcLearner,
+    feedforward: tuple[Path, Feedforward],
+    ref: Reference,
+    digest: str,
+    warnings: list[str],
+) -> int:
+    """Hold the feedforward flown (u_ilc_j) in the learner; returns j."""
+    ff_path, ff_in = feedforward
+    check_fits(ff_in, ff_path, ref, digest)
+    if ff_in.controller_sha256 and ff_in.controller_sha256 != controller_digest(learner):
+        warnings.append(
+            f"{ff_path}: learned with another learning setup (controller_sha256 differs)"
+        )
+    learner.u_ilc = np.array(ff_in.u_ilc)
+    learner.iteration = ff_in.iteration
+    return int(ff_in.iteration)
+
+
+Grid = tuple[FloatArray, BoolArray]
+
+
+def _streams(
+    log: FlightLog, grid: FloatArray, start: float, end: float, max_gap: float | None, dt: float
+) -> tuple[Grid, Grid, Grid, tuple[dict[str, Any], ...]]:
+    """Attitude, desired attitude and rates on the grid (values, valid), and what each
+    stream's resampling did."""
+    x1, ok1, r_att = _on_grid(
+        log.attitude, grid, start, end, _max_gap(log.attitude, max_gap, dt), log.path
+    )
+    xd, okd, r_des = _on_grid(
+        log.desired, grid, start, end, _max_gap(log.desired, max_gap, dt), log.path
+    )
+    if log.rates is not None:
+        x2, ok2, r_rate = _on_grid(
+            log.rates, grid, start, end, _max_gap(log.rates, max_gap, dt), log.path
+        )
+    else:
+        x2, ok2 = forward_difference(x1, ok1, dt)
+        r_rate = {"stream": "forward difference of the resampled angles"}
+    return (x1, ok1), (xd, okd), (x2, ok2), (r_att, r_des, r_rate)
+
+
 def replay_flight(
     log: FlightLog,
     config: SoloConfig,
@@ -144,22 +268,7 @@ def replay_flight(
     full = log
     log, window = choose_window(log, options.window, options.mode, options.segment)
     segment = log.segments[0]
-    if start is not None:
-        n = start.mission.n
-        need = window.start + (n + 1) * dt
-        if need > window.end + 1e-9:
-            raise ReplayError(
-                log.path,
-                "window",
-                f"the mission needs {n} samples ({(n + 1) * dt:.2f} s with the reference's "
-                f"two more) from {window.start:.3f} s, the window ends at {window.end:.3f} s",
-            )
-        grid_n = n + 2
-    else:
-        grid_n = math.floor((window.end - window.start) / dt + 1e-9) + 1
-        n = grid_n - 2
-        if n < 3:
-            raise ReplayError(log.path, "window", f"{window.end - window.start:.3f} s is too short")
+    n, grid_n = _pass_length(window, dt, start, log.path)
     grid = window.start + np.arange(grid_n, dtype=np.float64) * dt
     end = float(grid[-1])
     damaged = [d for d in log.damage if d.overlaps(window.start, end)]
@@ -172,19 +281,9 @@ def replay_flight(
             + "); not used: pass incomplete (--partial learn treats it as a gap)",
             read=log.read_summary(),
         )
-    x1, ok1, r_att = _on_grid(
-        log.attitude, grid, window.start, end, _max_gap(log.attitude, options.max_gap, dt), log.path
+    (x1, ok1), (xd, okd), (x2, ok2), (r_att, r_des, r_rate) = _streams(
+        log, grid, window.start, end, options.max_gap, dt
     )
-    xd, okd, r_des = _on_grid(
-        log.desired, grid, window.start, end, _max_gap(log.desired, options.max_gap, dt), log.path
-    )
-    if log.rates is not None:
-        x2, ok2, r_rate = _on_grid(
-            log.rates, grid, window.start, end, _max_gap(log.rates, options.max_gap, dt), log.path
-        )
-    else:
-        x2, ok2 = forward_difference(x1, ok1, dt)
-        r_rate = {"stream": "forward difference of the resampled angles"}
     ref, digest, anchor = _reference(log, xd, okd, dt, start)
     valid = ok1[:n] & ok2[:n]
     if start is None:
@@ -197,43 +296,9 @@ def replay_flight(
     choice = choose_model(options.model, log.params, config, arrays, log.path)
     check_gain(choice, log.path)
     c = choice.controller
-    angle_max = log.params.get("ANGLE_MAX")
-    learner = IlsmcLearner(
-        gains=choice.gains,
-        model=choice.model,
-        reference=ref,
-        u_ilc_limit=c.u_ilc_limit,
-        lead=c.learning_lead,
-        learn_axes=choice.learn_axes,
-        qfilter_hz=c.qfilter_hz,
-        lean_limit=math.inf if angle_max is None else math.radians(angle_max / 100.0),
-        rates=choice.rates,
-        axis_lam=choice.axis.axis_lam,
-        axis_qfilter_hz=choice.axis.axis_qfilter_hz,
-        qfilter_edges=choice.qfilter_edges,
-    )
-    warnings: list[str] = list(choice.warnings)
-    if bandwidth["hz"] is not None and c.qfilter_hz is not None and bandwidth["hz"] < c.qfilter_hz:
-        warnings.append(
-            f"the logged streams carry nothing above {bandwidth['hz']:.2f} Hz ({bandwidth['why']})"
-            f", below the Q-filter's {c.qfilter_hz:g} Hz: the learned term between them comes "
-            "from interpolation, not from the flight"
-        )
-    if log.desired.name.startswith("NAV_CONTROLLER_OUTPUT"):
-        warnings.append(
-            "desired yaw from NAV_CONTROLLER_OUTPUT.nav_bearing, which ArduCopter sends in "
-            "whole degrees: the yaw reference steps by up to 1 deg"
-        )
-    j = 0
-    if feedforward is not None:
-        ff_path, ff_in = feedforward
-        check_fits(ff_in, ff_path, ref, digest)
-        if ff_in.controller_sha256 and ff_in.controller_sha256 != controller_digest(learner):
-            warnings.append(
-                f"{ff_path}: learned with another learning setup (controller_sha256 differs)"
-            )
-        learner.u_ilc = np.array(ff_in.u_ilc)
-        learner.iteration = j = ff_in.iteration
+    learner = _learner(choice, ref, log.params.get("ANGLE_MAX"))
+    warnings = [*choice.warnings, *_stream_warnings(log, bandwidth, c.qfilter_hz)]
+    j = 0 if feedforward is None else _resume(learner, feedforward, ref, digest, warnings)
     u_next, S = learner.next_feedforward(x1[:n], x2[:n], valid)
     if not np.all(np.isfinite(u_next)):
         raise ReplayError(log.path, "u_ilc", "the learned term is not finite: not written")
@@ -260,7 +325,6 @@ def replay_flight(
         S=S,
         meta=meta,
     )
-    e1 = tracking_errors(x1[:n], x2[:n], ref)[0]
     trace = PassTrace(
         label=f"{log.path.name} {window.start:.1f}..{end:.1f} s"
         + (f" (segment {segment.number})" if len(full.segments) > 1 else ""),
@@ -274,7 +338,7 @@ def replay_flight(
         x1=x1[:n],
         x2=x2[:n],
         x_d=np.array(ref.x1d[:n]),
-        e1=e1,
+        e1=tracking_errors(x1[:n], x2[:n], ref)[0],
         u_hat=np.where(okd[:n, None], xd[:n], np.nan),
         u_ilc=np.array(learner.u_ilc),
         valid=valid,
@@ -299,19 +363,7 @@ def replay_flight(
         if start is not None
         else "the logged desired attitude",
         "model": choice.as_dict(),
-        "learning": {
-            "c": list(c.c),
-            "mu": c.mu,
-            "lambda": c.lam,
-            "u_ilc_limit": c.u_ilc_limit,
-            "lead": c.learning_lead,
-            "qfilter_hz": c.qfilter_hz,
-            "axis_lambda": learner.axis_lam,
-            "axis_qfilter_hz": learner.axis_qfilter_hz,
-            "qfilter_edges": learner.qfilter_edges,
-            "rates": choice.rates,
-            "from_iteration": j,
-        },
+        "learning": _learning(choice, learner, j),
     }
     return ReplayResult(
         feedforward=ff,

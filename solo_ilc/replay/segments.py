@@ -101,11 +101,3 @@ def split_segments(
             Segment(n + 1, first, end, float(np.min(t[a:b])), float(np.max(t[a:b])), b - a, begins)
         )
     return tuple(out)
-
-
-def segment_of(segments: tuple[Segment, ...], byte: int) -> int:
-    """The number of the segment a byte offset is stored in (1 before any attitude)."""
-    for s in segments:
-        if s.first_byte <= byte < s.end_byte:
-            return s.number
-    return segments[-1].number if segments and byte >= segments[-1].end_byte else 1
