@@ -246,3 +246,17 @@ def test_copter_33_names_convert_as_copter_34_converted_them() -> None:
     assert g.ang_p == (4.5, 4.5, 4.5) and g.input_tc == pytest.approx(1.0 / 12.0)
     plus = loop_params(old | {"FRAME": 0.0}, (1.0, 1.0, 1.0)).gains  # a + frame: x 1.27
     np.testing.assert_allclose(plus.rat_p, 0.15 * 1.27, rtol=1e-12)
+
+
+def test_a_segment_the_log_lacks_and_list_with_pass_options_are_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = write_tlog(tmp_path / "boots.tlog", boots(), desired="NAV_CONTROLLER_OUTPUT")
+    for argv, said in (
+        (["--boot", "3"], "--segment: the log has 2 segment(s), not 3: segment 1 (start)"),
+        ([], "--segment: the log has 2 segments, each on its own clock"),
+        (["--list", "--segment", "1"], "takes no --segment: it only lists the log"),
+    ):
+        assert main(["replay", str(path), *argv]) == 2
+        err = capsys.readouterr().err.splitlines()
+        assert len(err) == 1 and said in err[0], err
