@@ -8,8 +8,11 @@
 - ``PassTrace``: one pass on its grid, what the report plots;
 - ``ReplayError``: a refusal naming the file, with what was readable.
 
-The rules are stated where they are implemented: ``series`` (cleaning, resampling, gaps),
-``window``, ``loop_model``, ``flight_replay`` (the pass grid) and ``mcap_replay``.
+The rules are stated where they are implemented: ``segments`` (a log's clocks: reboots,
+a circular log's wrap), ``series`` (cleaning, resampling, gaps), ``window``,
+``loop_model`` (which model), ``param_model`` (ArduCopter's cascade from the log's
+parameters), ``flight_replay`` (the pass grid), ``listing`` (``--list``) and
+``mcap_replay``.
 """
 
 from solo_ilc.replay.errors import ReplayError

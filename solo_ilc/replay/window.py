@@ -1,6 +1,9 @@
 """Which stretch of a flight log is the pass: ``--window START:END`` in log seconds,
 ``--mode NAME`` (or ``NAME:N`` for its N-th stretch) for the span flown in one mode, or
-by default all of the log where both the actual and the desired attitude are logged."""
+by default all of the log where both the actual and the desired attitude are logged; and
+in which segment (``segments``: each on its own clock). ``--segment N`` names it; else a
+window must lie in exactly one segment's clock, a mode's stretches are counted over the
+whole log, and a log of several segments has no default window."""
 
 from __future__ import annotations
 
