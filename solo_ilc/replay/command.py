@@ -5,6 +5,7 @@ applied successively and must reproduce what each next log flew), or one ArduPil
 DataFlash (.bin) or telemetry (.tlog) flight. ``--out`` writes the result in the
 feedforward store's format (atomically; an existing file only with ``--force``); ``--json``
 prints the pass's TPI and what was read. A refusal says why, writes nothing and exits 2.
+``--list`` only says what a .bin/.tlog holds (``solo_ilc.replay.listing``).
 """
 
 from __future__ import annotations
@@ -21,6 +22,14 @@ def add_flight_arguments(p: argparse.ArgumentParser) -> None:
     where.add_argument(
         "--mode", metavar="NAME[:N]", help="the pass is the (N-th) stretch flown in this mode"
     )
+    g.add_argument(
+        "--segment",
+        "--boot",
+        type=int,
+        metavar="N",
+        help="the pass is in this segment of the log (its clock restarts or jumps between "
+        "segments; --list shows them); default: the one the window or mode falls in",
+    )
     g.add_argument("--mission", type=Path, help="learn against this mission's reference")
     g.add_argument("--config", type=Path, help="solo.yaml (default: the bundled one)")
     g.add_argument(
@@ -36,7 +45,8 @@ def add_flight_arguments(p: argparse.ArgumentParser) -> None:
         "--model",
         choices=("auto", "config", "params", "identify"),
         default="auto",
-        help="the inner-loop model (default auto: the log's parameters, else the config)",
+        help="the inner-loop model (default auto: identified from the window where it excites "
+        "the loop, else ArduCopter's cascade from the log's parameters)",
     )
 
 
@@ -51,6 +61,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="a pass cut short, aborted or damaged: refuse (default), or learn from what is there",
     )
     p.add_argument("--json", action="store_true", help="print one JSON document")
+    p.add_argument(
+        "--list",
+        action="store_true",
+        help="list a .bin/.tlog's segments, modes, streams, loop parameters and replayable "
+        "windows instead of replaying it",
+    )
     add_flight_arguments(p)
 
 
