@@ -20,6 +20,9 @@ from solo_ilc.service.progress import AXES, TableRow
 COLOURS = ("tab:red", "tab:green", "tab:blue")
 
 
+Track = tuple[int, NDArray[np.float64]]  # (iteration, flown position (N, 3) NED m, NaN gaps)
+
+
 def learning_plot(
     rows: Sequence[TableRow],
     first: tuple[int, NDArray[np.float64]] | None,
@@ -27,15 +30,20 @@ def learning_plot(
     dt: float,
     path: Path,
     title: str,
+    tracks: tuple[NDArray[np.float64], Track | None, Track | None] | None = None,
 ) -> Path:
-    """``first``/``last``: (iteration, errors (N, 3) deg) of two completed passes."""
+    """``first``/``last``: (iteration, errors (N, 3) deg) of two completed passes;
+    ``tracks``: the planned position and the first and last pass flown (waypoints)."""
     done = [r for r in rows if r.outcome == "completed"]
     with_path = [r for r in done if r.path is not None]
     if with_path:
         fig, axes = plt.subplots(2, 2, figsize=(14, 8), gridspec_kw={"width_ratios": [3, 2]})
         top, bottom = axes[0, 0], axes[1, 0]
         _path_panel(axes[0, 1], with_path)
-        axes[1, 1].axis("off")
+        if tracks is None:
+            axes[1, 1].axis("off")
+        else:
+            _track_panel(axes[1, 1], *tracks)
     else:
         fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 8))
     for i, axis in enumerate(AXES):
@@ -69,10 +77,28 @@ def _path_panel(ax: Axes, rows: Sequence[TableRow]) -> None:
     for key, style, label in (("rms_m", "o-", "RMS"), ("max_m", "s--", "max")):
         ys = [max(r.path[key], 1e-6) for r in rows]  # type: ignore[index]
         ax.semilogy(js, ys, style, color="tab:purple", label=f"horizontal {label}")
-    ys = [max(r.path["vertical_rms_m"], 1e-6) for r in rows]  # type: ignore[index]
-    ax.semilogy(js, ys, "^:", color="tab:gray", label="vertical RMS")
+    vertical = [r.path["vertical_rms_m"] for r in rows]  # type: ignore[index]
+    if max(vertical) >= 1e-3:  # a level path held to the millimetre has nothing to show
+        ys = [max(v, 1e-4) for v in vertical]
+        ax.semilogy(js, ys, "^:", color="tab:gray", label="vertical RMS")
     ax.set_xlabel("pass j")
     ax.set_ylabel("path error (m)")
     ax.set_title("flown path against the plan")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
+
+
+def _track_panel(
+    ax: Axes, planned: NDArray[np.float64], first: Track | None, last: Track | None
+) -> None:
+    ax.plot(planned[:, 1], planned[:, 0], "k--", lw=1.2, label="planned")
+    for track, colour in ((first, "tab:red"), (last, "tab:blue")):
+        if track is not None:
+            j, pos = track
+            ax.plot(pos[:, 1], pos[:, 0], color=colour, lw=1, label=f"pass {j} flown")
+    ax.set_xlabel("east (m)")
+    ax.set_ylabel("north (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title("ground track")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)

@@ -245,6 +245,8 @@ class Run:
         self.rows: list[TableRow] = []
         self.first_errors: tuple[int, np.ndarray[Any, Any]] | None = None
         self.last_errors: tuple[int, np.ndarray[Any, Any]] | None = None
+        self.first_track: tuple[int, np.ndarray[Any, Any]] | None = None  # flown (N, 3)
+        self.last_track: tuple[int, np.ndarray[Any, Any]] | None = None
         self.pass_mode = mode_number(cfg.fly.pass_mode)
         self.baseline: tuple[int, float] | None = None  # (pass, total ITAE) learning began at
         self.path: PathLearning | None = None  # a waypoint run that learns its path
@@ -628,6 +630,11 @@ class Run:
             if self.first_errors is None:
                 self.first_errors = (j, errs)
             self.last_errors = (j, errs)
+            if flight is not None and report.path is not None:
+                pos, _, ok = flight.watch.grid()
+                pos[~ok] = np.nan
+                self.first_track = self.first_track or (j, pos)
+                self.last_track = (j, pos)
         if decision is None and self.recorder.error is not None:
             decision = RunStoppedError(f"pass {j}: the log is incomplete ({self.recorder.error})")
         return report, end, data or PassData.empty(self.mission.n), decision
@@ -770,6 +777,9 @@ class Run:
             self.mission.dt,
             self.rdir / "learning.png",
             f"{self.mission.name}: ITAE per pass ({self.report.inner_loop} inner loop)",
+            None
+            if self.mission.position is None
+            else (self.mission.position, self.first_track, self.last_track),
         )
         self.report.plot = path
         self.console.say(f"plot: {path}")
