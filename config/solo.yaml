@@ -74,7 +74,7 @@ fly:
   reset_timeout_s: 180.0
   stop_itae: null             # Remark 2: [roll, pitch, yaw] ITAE (deg s^2) at which learning stops
   divergence_ratio: 1.5       # a pass's ITAE beyond 1.5x the first's: learning diverges, stop
-  divergence_floor: 0.05      # deg s^2: a pass tracking better than this is not judged by the ratio
+  divergence_floor: 1.0       # deg s^2: a pass tracking better than this is not judged by the ratio
   learn_aborted: false        # an aborted pass is logged and marked, not learned from
   learn_path: true            # a waypoint mission learns its flown path too (path:)
 

@@ -160,12 +160,13 @@ class FlyConfig:
         ),
     )
     divergence_floor: float = field(
-        default=0.05,
+        default=1.0,
         metadata=spec(
             ge=0,
-            doc="deg s^2: a pass whose total ITAE is below this is not judged by the ratio "
-            "(over the paper's modelled loop a waypoint pass 0 tracks to 0.0002, where a "
-            "learned path correction's new reference moves the ratio by 4x)",
+            doc="deg s^2: a pass whose total ITAE is below this is not judged by the ratio: "
+            "on a 40 s pass it is 0.001 deg of error on average, where a ratio of ITAEs says "
+            "nothing (over the paper's modelled loop a waypoint pass 0 tracks to 0.0002 and "
+            "the reference a learned path correction brings takes pass 1 to 0.065)",
         ),
     )
     learn_aborted: bool = field(
