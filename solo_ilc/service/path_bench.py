@@ -125,8 +125,15 @@ def _calm_gusts(directory: Path) -> Path:
 def _gust_rows(directory: Path, passes: int) -> list[BenchRow]:
     ardu = SimulatorSpec(scenario="gusts", inner_loop="arducopter", lockstep=True)
     calm = dataclasses.replace(ardu, scenario=str(_calm_gusts(directory)))
-    # holding the start in a steady 1.1 m/s wind takes about 1.6 deg of lean
-    windy = _config(directory, **{"settle_lean_deg: 0.1": "settle_lean_deg: 3.0"})
+    # holding the start in a steady 1.1 m/s wind takes about 1.6 deg of lean, and the
+    # unlearned pass 0 drifts downwind past the default 20 m stray bound (20.0 m at 13.6 s)
+    windy = _config(
+        directory,
+        **{
+            "settle_lean_deg: 0.1": "settle_lean_deg: 3.0",
+            "max_path_error_m: 20.0": "max_path_error_m: 60.0",
+        },
+    )
     mission = "figure-eight.waypoints"
     learning = _fly(directory, mission, passes + 1, ardu, config=windy, run="gusts")
     prepared = _fly(directory, mission, passes, calm, config=windy, run="calm")
