@@ -46,6 +46,7 @@ from solo_ilc.replay.flight import (
     mode_spans,
     uncovered,
 )
+from solo_ilc.replay.position import LoggedPosition, has_fix
 from solo_ilc.replay.segments import split_segments
 from solo_ilc.replay.series import Series
 
@@ -286,6 +287,50 @@ def _offsets(log: Any, name: str) -> IntArray:
     return np.asarray(log.offsets[tid], dtype=np.int64)
 
 
+def _usable(log: Any, name: str, wanted: tuple[str, ...]) -> Any:
+    """The format of message ``name`` if the log has records of it with ``wanted``."""
+    tid = log.name_to_id.get(name)
+    if tid is None or not log.counts[tid]:
+        return None
+    fmt = log.formats[tid]
+    return fmt if all(c in fmt.colhash for c in wanted) else None
+
+
+def _position(
+    log: Any, path: Path, att_offsets: IntArray, att_t: FloatArray
+) -> LoggedPosition | None:
+    """POS (the EKF's position: Lat, Lng, Alt above sea level) where logged, else the GPS
+    fixes (Status 3 or better): lat/lon degrees (DFReader scales the 'L' 1e-7 integers),
+    altitude AMSL. A GPS record's TimeMS is GPS week time: it is timed by TimeUS (4.x), T
+    (Copter 3.3's boot milliseconds) or the ATT stored before it (3.1)."""
+    place = ("Lat", "Lng", "Alt")
+    fmt = _usable(log, "POS", place)
+    if fmt is not None:
+        tcol, scale = _time_column(fmt, "POS", path)
+        c = columns(log, "POS", (tcol, *place))
+        t, keep = c[tcol] * scale, np.ones(c[tcol].shape, dtype=np.bool_)
+        source = f"POS.Lat, Lng, Alt (the EKF's position, altitude AMSL), POS.{tcol}"
+    elif (fmt := _usable(log, "GPS", ("Status", *place))) is not None:
+        clock = next((col for col in ("TimeUS", "T") if col in fmt.colhash), None)
+        c = columns(log, "GPS", (*([clock] if clock else []), "Status", *place))
+        if clock is None:
+            i = np.searchsorted(att_offsets, c["_offset"].astype(np.int64)) - 1
+            t = att_t[np.clip(i, 0, att_t.size - 1)] if att_t.size else np.full(i.shape, np.nan)
+            when = "the time of the ATT stored before each"
+        else:
+            t, when = c[clock] * (1e-6 if clock == "TimeUS" else 1e-3), f"GPS.{clock}"
+        keep = c["Status"] >= 3
+        source = f"GPS.Lat, Lng, Alt (3D fixes; altitude AMSL; no POS records), {when}"
+    else:
+        return None
+    keep &= has_fix(c["Lat"], c["Lng"])
+    values = np.column_stack([c[col] for col in place])[keep]
+    at = c["_offset"].astype(np.int64)[keep]
+    return LoggedPosition(
+        Series(f"{fmt.name}.Lat/Lng/Alt", t[keep], values, False, at), "amsl", source
+    )
+
+
 def read_dataflash(path: str | Path) -> FlightLog:
     """Read a .bin; refuses one without ATT or without ATT's desired attitude, naming what
     it lacked and what it found."""
@@ -359,6 +404,10 @@ def read_dataflash(path: str | Path) -> FlightLog:
         )
         firmware, vehicle = _firmware(texts, params)
         damage, notes = _damage(log, att_offsets, t)
+        position = _position(log, p, att_offsets, t)
+        sources["position"] = (
+            "none (no POS, and no GPS with Lat, Lng, Alt)" if position is None else position.source
+        )
         return FlightLog(
             path=p,
             format="dataflash",
@@ -376,6 +425,7 @@ def read_dataflash(path: str | Path) -> FlightLog:
             firmware=firmware,
             vehicle=vehicle,
             positions={n: _offsets(log, n) for n in POSITION_MESSAGES if counts.get(n)},
+            position=position,
         )
 
 

@@ -11,6 +11,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from solo_ilc.replay.position import LoggedPosition
 from solo_ilc.replay.segments import Segment
 from solo_ilc.replay.series import RESTART_S, Series
 
@@ -148,6 +149,8 @@ class FlightLog:
     vehicle: str = ""
     # message name -> byte offsets of its records, for the position streams --list shows
     positions: Mapping[str, IntArray] = field(default_factory=dict)
+    # where the vehicle was (the stream the path error is computed from), None: not logged
+    position: LoggedPosition | None = None
 
     def only(self, number: int) -> FlightLog:
         """The log as segment ``number`` has it: its samples, modes and damage only. A
@@ -165,6 +168,9 @@ class FlightLog:
             attitude=mine(self.attitude),
             desired=mine(self.desired),
             rates=None if self.rates is None else mine(self.rates),
+            position=None
+            if self.position is None
+            else replace(self.position, series=mine(self.position.series)),
             modes=tuple(m for m in self.modes if m.segment == number),
             damage=tuple(d for d in self.damage if d.start < b and d.end > a),
             segments=(seg,),

@@ -233,6 +233,28 @@ def _resume(
 Grid = tuple[FloatArray, BoolArray]
 
 
+def _resampling(
+    dt: float,
+    grid_n: int,
+    valid: BoolArray,
+    reports: tuple[dict[str, Any], dict[str, Any], dict[str, Any]],
+    bandwidth: dict[str, Any],
+) -> dict[str, Any]:
+    return {
+        "dt": dt,
+        "grid_samples": grid_n,
+        "pass_samples": int(valid.shape[0]),
+        "valid": int(np.count_nonzero(valid)),
+        "rule": "linear between the samples on either side of each grid time, angles "
+        "unwrapped first; no interpolation across a gap longer than max_gap",
+        "attitude": reports[0],
+        "desired": reports[1],
+        "rates": reports[2],
+        "effective_bandwidth_hz": bandwidth["hz"],
+        "effective_bandwidth": bandwidth["why"],
+    }
+
+
 def _streams(
     log: FlightLog, grid: FloatArray, start: float, end: float, max_gap: float | None, dt: float
 ) -> tuple[Grid, Grid, Grid, tuple[dict[str, Any], ...]]:
@@ -252,6 +274,41 @@ def _streams(
         x2, ok2 = forward_difference(x1, ok1, dt)
         r_rate = {"stream": "forward difference of the resampled angles"}
     return (x1, ok1), (xd, okd), (x2, ok2), (r_att, r_des, r_rate)
+
+
+def _path(
+    log: FlightLog, grid: FloatArray, n: int, options: FlightOptions, start: Start | None
+) -> tuple[FloatArray | None, FloatArray | None, dict[str, Any]]:
+    """The planned and the flown position on the pass grid (n, 3), north/east/down metres
+    from the mission's home (flown NaN where the gap rule leaves no sample), and what was
+    used; (None, None, why) where there is no path to compare."""
+    if start is None:
+        return None, None, {"why": "no --mission: the log's desired attitude is no planned path"}
+    mission = start.mission
+    if mission.position is None or mission.home is None:
+        return None, None, {"why": f"{mission.name} is an attitude profile: no planned path"}
+    if log.position is None:
+        return None, None, {"why": f"the log has no position: {log.sources['position']}"}
+    home = mission.home
+    ned = log.position.ned_from(home)
+    gap = _max_gap(ned, options.max_gap, mission.dt)
+    flown, ok, report = _on_grid(ned, grid, float(grid[0]), float(grid[-1]), gap, log.path)
+    if not np.any(ok[:n]):
+        return None, None, {"why": "no position sample inside the window", "resampling": report}
+    flown = flown[:n]
+    flown[~ok[:n]] = np.nan
+    return (
+        np.array(mission.position),
+        flown,
+        {
+            "why": None,
+            "source": log.position.source,
+            "home": {"lat": home.lat, "lon": home.lon, "alt_amsl": home.alt_amsl},
+            "frame": "north, east, down m from the mission's home (flat earth, as the "
+            "mission's waypoints are placed); the grid from the window start",
+            "resampling": report,
+        },
+    )
 
 
 def replay_flight(
@@ -307,6 +364,9 @@ def replay_flight(
             "learned across damage in the file (--partial learn): "
             + "; ".join(d.describe() for d in damaged)
         )
+    planned, flown, path = _path(log, grid, n, options, start)
+    if start is not None and start.mission.position is not None and flown is None:
+        warnings.append(f"no path error: {path['why']}")
     meta: dict[str, Any] = {
         "replayed_from": log.format,
         "log": str(log.path),
@@ -342,23 +402,14 @@ def replay_flight(
         u_hat=np.where(okd[:n, None], xd[:n], np.nan),
         u_ilc=np.array(learner.u_ilc),
         valid=valid,
+        planned=planned,
+        flown=flown,
     )
     details = {
         "window": window.as_dict() | {"grid_end": end, "segment": segment.number},
         "segment": segment.as_dict() | {"of": len(full.segments)},
-        "resampling": {
-            "dt": dt,
-            "grid_samples": grid_n,
-            "pass_samples": n,
-            "valid": int(np.count_nonzero(valid)),
-            "rule": "linear between the samples on either side of each grid time, angles "
-            "unwrapped first; no interpolation across a gap longer than max_gap",
-            "attitude": r_att,
-            "desired": r_des,
-            "rates": r_rate,
-            "effective_bandwidth_hz": bandwidth["hz"],
-            "effective_bandwidth": bandwidth["why"],
-        },
+        "resampling": _resampling(dt, grid_n, valid, (r_att, r_des, r_rate), bandwidth),
+        "path": path,
         "reference": "the mission's, from the window start"
         if start is not None
         else "the logged desired attitude",

@@ -50,6 +50,14 @@ def _print_text(result: ReplayResult, written: str | None) -> None:
                 f"{p.label:<28} {a:<6} {tpi['itae'][a]:>13.4g} {tpi['rms'][a]:>9.4g} "
                 f"{tpi['max'][a]:>9.4g}"
             )
+    for p in result.passes:
+        if (pe := p.path_errors()) is not None:
+            print(
+                f"path {p.label}: horizontal RMS {pe.rms_m:.3f} m, max {pe.max_m:.3f} m, "
+                f"end {pe.end_m:.3f} m; vertical RMS {pe.vertical_rms_m:.3f} m"
+            )
+    if (why := result.details.get("path", {}).get("why")) is not None:
+        print(f"path: none ({why})")
     ff = result.feedforward
     where = f"written to {written}" if written else "not written (no --out)"
     print(f"u_ilc_{ff.iteration}: {ff.n} samples at dt {ff.dt:g} s, {where}")

@@ -53,6 +53,7 @@ from solo_ilc.replay.flight import (
     mode_spans,
     uncovered,
 )
+from solo_ilc.replay.position import Altitude, LoggedPosition, has_fix
 from solo_ilc.replay.segments import Segment, split_segments
 from solo_ilc.replay.series import Series
 
@@ -65,6 +66,8 @@ WANTED = (
     "HEARTBEAT",
     "PARAM_VALUE",
     "STATUSTEXT",
+    "GLOBAL_POSITION_INT",
+    "LOCAL_POSITION_NED",
 )
 POSITION_MESSAGES = ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "GPS_RAW_INT")
 # The receive clock's offset from boot time moves by the link's latency (well under a
@@ -356,6 +359,45 @@ def _desired(
     )
 
 
+def _position(r: _Reader, source: tuple[int, int]) -> LoggedPosition | None:
+    """GLOBAL_POSITION_INT (lat, lon, relative_alt) where it has a position: placed on the
+    earth, so it can be put relative to the mission's home; else LOCAL_POSITION_NED, whose
+    origin is the EKF's (where it first had a fix), not necessarily the mission's home.
+    Both are timed by time_boot_ms."""
+    mine = {
+        kind: [
+            (o, m) for o, m in r.msgs[kind] if (m.get_srcSystem(), m.get_srcComponent()) == source
+        ]
+        for kind in ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED")
+    }
+    glob = mine["GLOBAL_POSITION_INT"]
+    v = np.array([(m.lat * 1e-7, m.lon * 1e-7, m.relative_alt * 1e-3) for _, m in glob])
+    fix = has_fix(v[:, 0], v[:, 1]) if glob else np.zeros(0, dtype=np.bool_)
+    altitude: Altitude
+    if np.any(fix):
+        pairs, values, altitude = [p for p, ok in zip(glob, fix, strict=True) if ok], v[fix], "home"
+        name = "GLOBAL_POSITION_INT.lat/lon/relative_alt"
+        why = (
+            "GLOBAL_POSITION_INT.lat, lon (1e-7 deg), relative_alt (mm above the vehicle's "
+            "home), time_boot_ms: preferred to LOCAL_POSITION_NED, being placed on the earth"
+        )
+    elif mine["LOCAL_POSITION_NED"]:
+        pairs, altitude = mine["LOCAL_POSITION_NED"], "origin"
+        values = np.array([(m.x, m.y, m.z) for _, m in pairs], dtype=np.float64)
+        name = "LOCAL_POSITION_NED.x/y/z"
+        why = (
+            "LOCAL_POSITION_NED.x, y, z (m from the EKF origin, taken as the mission's home), "
+            "time_boot_ms: no GLOBAL_POSITION_INT with a position"
+        )
+    else:
+        return None
+    t = np.array([m.time_boot_ms for _, m in pairs], dtype=np.float64) / 1000.0
+    at = np.array([o for o, _ in pairs], dtype=np.int64)
+    return LoggedPosition(
+        Series(name, t, np.asarray(values, dtype=np.float64), False, at), altitude, why
+    )
+
+
 def _identity(beats: list[Any], texts: list[str], mavutil: Any) -> tuple[str, str]:
     """(firmware, vehicle type) as STATUSTEXT and HEARTBEAT say them."""
     import re  # noqa: PLC0415
@@ -441,6 +483,12 @@ def _flight(p: Path, r: _Reader, counts: dict[str, int], mavutil: Any) -> Flight
         for name in POSITION_MESSAGES
         if counts.get(name)
     }
+    position = _position(r, (sysid, compid))
+    sources["position"] = (
+        "none (no GLOBAL_POSITION_INT with a position, no LOCAL_POSITION_NED)"
+        if position is None
+        else position.source
+    )
     return FlightLog(
         path=p,
         format="tlog",
@@ -458,4 +506,5 @@ def _flight(p: Path, r: _Reader, counts: dict[str, int], mavutil: Any) -> Flight
         firmware=firmware,
         vehicle=vehicle,
         positions=positions,
+        position=position,
     )
