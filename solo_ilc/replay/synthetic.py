@@ -37,7 +37,8 @@ from solo_ilc.control.pid import PidGains, PidMemory, pid_output
 from solo_ilc.control.plant import AttitudePlant
 from solo_ilc.link.quaternion import from_euler
 from solo_ilc.log import Feedforward, IterationLogWriter, PassHeader, save_feedforward
-from solo_ilc.mission import MissionReference
+from solo_ilc.mission import GeoPoint, MissionReference
+from solo_ilc.mission.route import M_PER_DEG
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -50,6 +51,7 @@ RATE = ("Qffffffffffff", "TimeUS,RDes,R,ROut,PDes,P,POut,YDes,Y,YOut,ADes,A,AOut
 MODE = ("QMBB", "TimeUS,Mode,ModeNum,Rsn")
 PARM = ("QNff", "TimeUS,Name,Value,Default")
 MSG = ("QZ", "TimeUS,Message")
+POS = ("QLLfff", "TimeUS,Lat,Lng,Alt,RelHomeAlt,RelOriginAlt")
 # Copter 3.3 (the layouts of ../shared/logs' log171.bin): TimeMS, no AEKF; GPS's TimeMS is
 # GPS time of week, not boot time.
 ATT_33 = ("IccccCCCC", "TimeMS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw,ErrRP,ErrYaw")
@@ -96,6 +98,44 @@ class Flight:
     desired: FloatArray
     actual: FloatArray
     rates: FloatArray
+
+
+@dataclass(frozen=True)
+class Track:
+    """Where a synthetic vehicle was, per sample: time since boot (s), latitude and
+    longitude (deg), altitude above sea level (m) and north/east/down (m) from ``home``,
+    the vehicle's home and its EKF origin."""
+
+    t: FloatArray
+    lat: FloatArray
+    lon: FloatArray
+    alt_amsl: FloatArray
+    ned: FloatArray
+    home: GeoPoint
+
+
+def track_along(
+    mission: MissionReference,
+    t0: float,
+    rate_hz: float,
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    margin_s: float = 1.0,
+) -> Track:
+    """The mission's planned position plus ``offset`` (north, east, down m), its k = 0 at
+    boot time ``t0``, sampled at ``rate_hz`` from ``margin_s`` before the pass to as long
+    after it (holding the plan's ends), placed on the earth around the mission's home by
+    the inverse of the flat-earth map its waypoints were placed with."""
+    if mission.position is None or mission.home is None:
+        raise ValueError(f"{mission.name} has no planned path")
+    plan_t = np.arange(mission.n) * mission.dt
+    s = np.arange(-margin_s, plan_t[-1] + margin_s, 1.0 / rate_hz)
+    ned = np.column_stack(
+        [np.interp(s, plan_t, mission.position[:, i]) for i in range(3)]
+    ) + np.asarray(offset, dtype=np.float64)
+    home = mission.home
+    lat = home.lat + ned[:, 0] / M_PER_DEG
+    lon = home.lon + ned[:, 1] / (M_PER_DEG * math.cos(math.radians(home.lat)))
+    return Track(t0 + s, lat, lon, home.alt_amsl - ned[:, 2], ned, home)
 
 
 def simulated_flight(
@@ -149,8 +189,8 @@ def _wrap360(deg: FloatArray) -> FloatArray:
 
 Layout = Literal["4", "4.5", "3.3", "3.1"]
 _LAYOUTS: dict[str, dict[str, tuple[str, str]]] = {
-    "4": {"MSG": MSG, "PARM": PARM, "MODE": MODE, "ATT": ATT_CENTIDEG, "RATE": RATE},
-    "4.5": {"MSG": MSG, "PARM": PARM, "MODE": MODE, "ATT": ATT_FLOAT, "RATE": RATE},
+    "4": {"MSG": MSG, "PARM": PARM, "MODE": MODE, "ATT": ATT_CENTIDEG, "RATE": RATE, "POS": POS},
+    "4.5": {"MSG": MSG, "PARM": PARM, "MODE": MODE, "ATT": ATT_FLOAT, "RATE": RATE, "POS": POS},
     "3.3": {
         "MSG": MSG_33, "PARM": PARM_33, "MODE": MODE_33, "ATT": ATT_33, "RATE": RATE_33,
         "GPS": GPS_33,
@@ -210,10 +250,32 @@ def _records(
         w.write("RATE", *us, 0.0, r[0], 0.0, 0.0, r[1], 0.0, 0.0, r[2], 0.0, 0.0, 0.0, 0.0)
 
 
+def _due(track: Track, flight: Flight, k: int) -> list[int]:
+    """The track samples logged with the flight's sample k: timed after sample k - 1's
+    time, up to k's (so a wrapped log stores each with the records of its time)."""
+    after = -math.inf if k == 0 else float(flight.t[k - 1])
+    return [int(i) for i in np.flatnonzero((track.t > after) & (track.t <= flight.t[k]))]
+
+
+def _position_record(w: DataflashWriter, layout: str, track: Track, i: int) -> None:
+    """Track sample i as the layout logs position: POS (4.x; Lat/Lng 'L', 1e-7 deg
+    integers), else a GPS 3D fix (Copter 3.x: altitudes in cm, 3.3's T its boot time)."""
+    t = float(track.t[i])
+    lat, lon = round(track.lat[i] * 1e7), round(track.lon[i] * 1e7)
+    alt, rel = float(track.alt_amsl[i]), float(-track.ned[i, 2])
+    if layout.startswith("4"):
+        w.write("POS", *_stamp(layout, t), lat, lon, alt, rel, rel)
+        return
+    cm = [round(rel * 100), round(alt * 100), 0, 0]
+    fields = [3, GPS_WEEK_MS + round(t * 1e3), 1850, 9, 80, lat, lon, *cm]
+    w.write("GPS", *fields, *([0.0, round(t * 1e3)] if layout == "3.3" else []))
+
+
 def write_bin(
     path: str | Path,
     flight: Flight,
     *,
+    track: Track | None = None,
     modes: Iterable[tuple[float, int]] = (),
     params: Mapping[str, float] | None = None,
     float_att: bool = False,
@@ -225,7 +287,9 @@ def write_bin(
     week time, in the 3.x layouts), in time order. ``layout``: 4.0-4.4 (centidegree ints,
     TimeUS), 4.5 (floats; or ``float_att``), 3.3 (TimeMS), 3.1 (TimeMS, RollIn/PitchIn/
     NavYaw, a MODE without time, no RATE). ``wrap_at``: stored as a circular log's copy
-    is, the records from that time on first, then the older ones (the clock jumps back)."""
+    is, the records from that time on first, then the older ones (the clock jumps back).
+    ``track``: where the vehicle was, each sample stored with the attitude records of its
+    time (POS in 4.x, GPS fixes in 3.x; none after the last attitude)."""
     lay = "4.5" if float_att else layout
     w = DataflashWriter()
     for name, (fmt, cols) in _LAYOUTS[lay].items():
@@ -246,6 +310,9 @@ def write_bin(
         due = [
             m for m in pending if m[0] <= flight.t[k] + 1e-9 and (k == 0 or m[0] > flight.t[k - 1])
         ]
+        if track is not None:
+            for i in _due(track, flight, k):
+                _position_record(w, lay, track, i)
         _records(w, lay, flight, k, due, rate)
     p = Path(path)
     p.write_bytes(bytes(w.data))
@@ -264,6 +331,22 @@ class TlogWriter:
         self.data += struct.pack(">Q", usec) + bytes(msg.pack(self.mav))
 
 
+PositionMessage = Literal["GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"]
+
+
+def _tlog_position(
+    w: TlogWriter, track: Track, i: int, message: PositionMessage, recv: float
+) -> None:
+    ms = round(float(track.t[i]) * 1000)
+    n, e, d = (float(v) for v in track.ned[i])
+    if message == "LOCAL_POSITION_NED":
+        w.write(w.mav.local_position_ned_encode(ms, n, e, d, 0.0, 0.0, 0.0), recv)
+        return
+    lat, lon = round(track.lat[i] * 1e7), round(track.lon[i] * 1e7)
+    alt_mm, rel_mm = round(track.alt_amsl[i] * 1000), round(-d * 1000)
+    w.write(w.mav.global_position_int_encode(ms, lat, lon, alt_mm, rel_mm, 0, 0, 0, 0), recv)
+
+
 def _tlog_flight(
     w: TlogWriter,
     flight: Flight,
@@ -271,6 +354,7 @@ def _tlog_flight(
     modes: Iterable[tuple[float, int]],
     wall0: float,
     latency: float,
+    track: tuple[Track, PositionMessage] | None = None,
 ) -> None:
     m = w.mav
     mode_list = sorted(modes)
@@ -279,6 +363,9 @@ def _tlog_flight(
         t = float(flight.t[k])
         ms = round(t * 1000)
         recv = wall0 + ms / 1000 + latency
+        if track is not None:
+            for i in _due(track[0], flight, k):
+                _tlog_position(w, track[0], i, track[1], recv + 0.0002)
         if t >= next_beat:
             mode = next((n for tm, n in reversed(mode_list) if tm <= t), 0)
             w.write(m.heartbeat_encode(2, 3, 217, mode, 4, 3), recv)
@@ -306,6 +393,8 @@ def write_tlog(
     wall0: float = 1.7e9,
     latency: float = 0.004,
     reboot_s: float = 20.0,
+    track: Track | None = None,
+    position: PositionMessage = "GLOBAL_POSITION_INT",
 ) -> Path:
     """A tlog of ``flight`` as a ground station records it: HEARTBEAT at 1 Hz (custom_mode
     from ``modes``), ATTITUDE and the ``desired`` message (ATTITUDE_TARGET,
@@ -313,7 +402,9 @@ def write_tlog(
     after the vehicle's time, on a wall clock starting at ``wall0``. Several flights are
     boots of the vehicle, one after the other, the log open across the reboots: each
     flight's times are since its own boot, the wall clock runs on (``reboot_s`` between
-    one boot's last message and the next's first), ``modes`` apply to every boot."""
+    one boot's last message and the next's first), ``modes`` apply to every boot, as does
+    ``track``: where the vehicle was, as ``position`` messages sent with the ATTITUDE of
+    their time (none after the last)."""
     w = TlogWriter()
     flights = [flight] if isinstance(flight, Flight) else list(flight)
     mode_list = sorted(modes)
@@ -323,7 +414,9 @@ def write_tlog(
     for f in flights:
         if end is not None:
             wall0 = end + reboot_s - float(f.t[0])
-        _tlog_flight(w, f, desired, mode_list, wall0, latency)
+        _tlog_flight(
+            w, f, desired, mode_list, wall0, latency, None if track is None else (track, position)
+        )
         end = wall0 + float(f.t[-1])
     p = Path(path)
     p.write_bytes(bytes(w.data))
