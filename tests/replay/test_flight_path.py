@@ -63,8 +63,8 @@ def replay_json(argv: list[str], capsys: pytest.CaptureFixture[str]) -> dict:
 def logged(kind: str, path: Path, track: Track | None) -> Path:
     flight = simulated_flight(32.0, 50.0, yaw_rate=0.0)
     if kind.startswith("bin"):
-        return write_bin(path / "f.bin", flight, track=track, layout=kind.split()[1])  # type: ignore[arg-type]
-    return write_tlog(path / "f.tlog", flight, track=track, position=kind)  # type: ignore[arg-type]
+        return write_bin(path / "f.bin", flight, track=track, layout=kind.split()[1])
+    return write_tlog(path / "f.tlog", flight, track=track, position=kind)
 
 
 CASES = {  # what each log holds -> the source replay must say it used, time stamp quantum
@@ -93,6 +93,26 @@ def test_a_flight_along_the_plan_plus_an_offset_gives_the_offset_back(
     assert abs(got["vertical_rms_m"] - OFFSET[2]) <= tol_v, (got, tol_v)
     with capsys.disabled():
         print(f"\n{kind}: path {got} (tolerance {tol_h:.4f} m, {tol_v:.4f} m)")
+
+
+def test_the_report_of_a_flight_draws_its_ground_track(
+    circle: MissionReference, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``solo-ilc report f.bin --mission``: the pass row's path is the replay's, the page
+    has the path columns and the ground track figure."""
+    log = logged("bin 4", tmp_path, track_along(circle, T0, RATE_HZ, OFFSET))
+    common = [str(log), "--mission", str(CIRCLE), "--window", WINDOW]
+    replayed = replay_json(common, capsys)
+    assert (
+        main(["report", *common, "--model", "config", "--json", "--out", str(tmp_path / "r")]) == 0
+    )
+    doc = json.loads(capsys.readouterr().out)
+    [row] = doc["passes"]
+    assert row["path"] == replayed["passes"][0]["path"]
+    assert Path(doc["figures"]["path"]).is_file()
+    page = (tmp_path / "r" / "report.html").read_text()
+    assert "<th>path rms (m)</th>" in page and "ground track" in page
+    assert f"<td>{row['path']['rms_m']:.3g}</td>" in page
 
 
 def test_a_lost_stretch_of_position_is_a_gap_not_a_line(
