@@ -393,7 +393,7 @@ def write_tlog(
     wall0: float = 1.7e9,
     latency: float = 0.004,
     reboot_s: float = 20.0,
-    track: Track | None = None,
+    track: Track | Sequence[Track] | None = None,
     position: PositionMessage = "GLOBAL_POSITION_INT",
 ) -> Path:
     """A tlog of ``flight`` as a ground station records it: HEARTBEAT at 1 Hz (custom_mode
@@ -402,20 +402,21 @@ def write_tlog(
     after the vehicle's time, on a wall clock starting at ``wall0``. Several flights are
     boots of the vehicle, one after the other, the log open across the reboots: each
     flight's times are since its own boot, the wall clock runs on (``reboot_s`` between
-    one boot's last message and the next's first), ``modes`` apply to every boot, as does
-    ``track``: where the vehicle was, as ``position`` messages sent with the ATTITUDE of
-    their time (none after the last)."""
+    one boot's last message and the next's first), ``modes`` apply to every boot. ``track``:
+    where the vehicle was (one for every boot, or one per boot), as ``position`` messages
+    sent with the ATTITUDE of their time (none after the last)."""
     w = TlogWriter()
     flights = [flight] if isinstance(flight, Flight) else list(flight)
     mode_list = sorted(modes)
     for name, value in (params or {}).items():
         w.write(w.mav.param_value_encode(name.encode(), value, 9, 1, 0), wall0 + flights[0].t[0])
+    tracks = [track] * len(flights) if track is None or isinstance(track, Track) else track
     end: float | None = None
-    for f in flights:
+    for f, tr in zip(flights, tracks, strict=True):
         if end is not None:
             wall0 = end + reboot_s - float(f.t[0])
         _tlog_flight(
-            w, f, desired, mode_list, wall0, latency, None if track is None else (track, position)
+            w, f, desired, mode_list, wall0, latency, None if tr is None else (tr, position)
         )
         end = wall0 + float(f.t[-1])
     p = Path(path)

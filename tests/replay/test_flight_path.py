@@ -142,6 +142,25 @@ def test_a_lost_stretch_of_position_is_a_gap_not_a_line(
     np.testing.assert_allclose(np.median(d, axis=0), OFFSET, atol=tolerance(circle, 0.001)[0])
 
 
+def test_each_segment_has_its_own_position(
+    circle: MissionReference, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A tlog across a reboot, both boots on the same clock times, flown with two offsets:
+    each segment's path error is its own boot's offset, never the other's samples."""
+    flight = simulated_flight(32.0, 50.0, yaw_rate=0.0)
+    offsets = [(2.0, -1.5, 0.8), (-4.0, 3.0, -0.5)]
+    tracks = [track_along(circle, T0, RATE_HZ, o) for o in offsets]
+    log = write_tlog(
+        tmp_path / "boots.tlog", [flight, flight], desired="NAV_CONTROLLER_OUTPUT", track=tracks
+    )
+    tol_h, tol_v = tolerance(circle, 1.0)
+    for segment, (n, e, d) in enumerate(offsets, start=1):
+        argv = [str(log), "--mission", str(CIRCLE), "--window", WINDOW, "--segment", str(segment)]
+        got = replay_json(argv, capsys)["passes"][0]["path"]
+        assert abs(got["max_m"] - math.hypot(n, e)) <= tol_h, (segment, got)
+        assert abs(got["vertical_rms_m"] - abs(d)) <= tol_v, (segment, got)
+
+
 def test_no_position_or_no_planned_path_gives_a_null_path_saying_why(
     circle: MissionReference, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
