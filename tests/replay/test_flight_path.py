@@ -70,6 +70,9 @@ def logged(kind: str, path: Path, track: Track | None) -> Path:
 CASES = {  # what each log holds -> the source replay must say it used, time stamp quantum
     "bin 4": ("POS.Lat, Lng, Alt", 0.001),
     "bin 3.3": ("GPS.Lat, Lng, Alt (3D fixes", 1.0),
+    # Copter 3.1's GPS has no boot time: timed by the ATT stored before it, up to one 50 Hz
+    # ATT interval early (a 40 ms quantum's half)
+    "bin 3.1": ("GPS.Lat, Lng, Alt (3D fixes", 40.0),
     "GLOBAL_POSITION_INT": ("GLOBAL_POSITION_INT.lat, lon", 1.0),
     "LOCAL_POSITION_NED": ("LOCAL_POSITION_NED.x, y, z (m from the EKF origin", 1.0),
 }
