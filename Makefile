@@ -4,6 +4,9 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
+# Foxglove's published JSON Schemas (npm's @foxglove/schemas), that tests/service/test_live.py
+# validates the pass logs' well-known-schema messages against
+FOXGLOVE_SCHEMAS := $(VENV)/foxglove-schemas.json
 
 .PHONY: demo test lint typecheck pytest bench paper clean browser
 
@@ -13,6 +16,15 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	rm -f $(VENV)/.installed-*
 	touch $@
+
+$(FOXGLOVE_SCHEMAS): $(STAMP)
+	@command -v npm >/dev/null 2>&1 || { \
+	  echo "installing Debian's npm for Foxglove's schemas"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq npm >/dev/null; }
+	npm install --silent --no-save --prefix $(VENV)/npm @foxglove/schemas@2.1.0
+	node -e 'process.stdout.write(JSON.stringify(require(process.argv[1])))' \
+	  "$(CURDIR)/$(VENV)/npm/node_modules/@foxglove/schemas/jsonschema" > $@.tmp
+	mv $@.tmp $@
 
 # The HTML report is checked in a real headless browser (Debian's chromium).
 browser:
@@ -35,7 +47,7 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	$(BIN)/mypy
 
-pytest: $(STAMP) browser
+pytest: $(STAMP) $(FOXGLOVE_SCHEMAS) browser
 	$(BIN)/pytest
 
 test: lint typecheck pytest

@@ -19,13 +19,14 @@ from __future__ import annotations
 
 import datetime
 import hashlib
+import math
 import os
 import platform
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
-from typing import IO, Any, Literal
+from typing import IO, Any, Literal, Protocol
 
 import mcap
 import numpy as np
@@ -35,7 +36,7 @@ from mcap.writer import CompressionType, Writer
 from solo_ilc import __version__
 from solo_ilc.control.ilsmc import LawSample
 from solo_ilc.control.iteration import IlsmcLearner
-from solo_ilc.log import names
+from solo_ilc.log import foxglove, names
 from solo_ilc.log.feedforward import Feedforward, check_fits
 from solo_ilc.log.json_records import dumps, mavlink_json
 from solo_ilc.log.learning_record import learning_mapping
@@ -53,6 +54,19 @@ Vec3 = tuple[float, float, float]
 Outcome = Literal["completed", "aborted"]
 # Large enough that chunks end only when flushed (by time), never mid-second by size.
 CHUNK_SIZE = 64 * 1024 * 1024
+# The flown path is the whole track so far in each message: once a second of log time
+# keeps a pass's log (and a live viewer's link) linear in the pass's length.
+FLOWN_PATH_PERIOD_S = 1.0
+
+
+class LogTap(Protocol):
+    """Gets a copy of the log's own channels (not the MAVLink ones) as they are written:
+    ``fly --live`` (``service.live``). ``message`` is called after the target is sent and
+    must not block."""
+
+    def channel(self, topic: str, schema_name: str, schema: bytes) -> None: ...
+
+    def message(self, topic: str, payload: bytes, log_time_ns: int) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -129,7 +143,13 @@ class IterationLogWriter:
     """The log of one pass; see the module docstring for the life cycle."""
 
     def __init__(
-        self, path: str | Path, header: PassHeader, now: float, *, flush_interval: float = 1.0
+        self,
+        path: str | Path,
+        header: PassHeader,
+        now: float,
+        *,
+        flush_interval: float = 1.0,
+        tap: LogTap | None = None,
     ) -> None:
         mission, learner, ff = header.mission, header.learner, header.feedforward
         check_fits(ff, "feedforward", mission.reference, mission.run_digest)
@@ -150,6 +170,13 @@ class IterationLogWriter:
         self._samples = 0
         self._first_k: int | None = None
         self._last_k: int | None = None
+        self._tap = tap
+        self._tapped: dict[int, str] = {}  # channel id -> topic, for the tap
+        self._position: Vec3 | None = None  # the latest LOCAL_POSITION_NED
+        self._flown: list[Vec3] = []
+        self._flown_at = -math.inf
+        self._flown_written = 0
+        self._latest = now  # the latest log time written
         try:
             self._mcap = Writer(
                 self._file,
@@ -183,8 +210,23 @@ class IterationLogWriter:
                 for d in ("in", "out")
             }
             self._decoded_ch: dict[tuple[str, str], int] = {}
+            wk = [
+                (names.TOPIC_TF, foxglove.FRAME_TRANSFORM),
+                (names.TOPIC_PATH_FLOWN, foxglove.POSES_IN_FRAME),
+                (names.TOPIC_FIX, foxglove.LOCATION_FIX),
+                (names.TOPIC_LOG, foxglove.LOG),
+            ]
+            if mission.position is not None:
+                wk.append((names.TOPIC_PATH_PLANNED, foxglove.POSES_IN_FRAME))
+            self._wk = {
+                topic: self._channel(topic, "json", name, "jsonschema", schema)
+                for topic, (name, schema) in wk
+            }
             self._write_preamble(now)
             self._last_flush = now
+            if mission.position is not None:
+                planned = foxglove.poses_in_frame(now, mission.position.tolist())
+                self._write(self._wk[names.TOPIC_PATH_PLANNED], dumps(planned), now)
             self._sync()
         except BaseException:
             # Created a moment ago by us, exclusively: a half-made preamble is not a log.
@@ -192,9 +234,15 @@ class IterationLogWriter:
             self.path.unlink(missing_ok=True)
             raise
 
-    def _channel(self, topic: str, enc: str, schema: str, schema_enc: str, data: bytes) -> int:
+    def _channel(
+        self, topic: str, enc: str, schema: str, schema_enc: str, data: bytes, *, tap: bool = True
+    ) -> int:
         sid = self._mcap.register_schema(schema, schema_enc, data)
-        return self._mcap.register_channel(topic, enc, sid)
+        cid = self._mcap.register_channel(topic, enc, sid)
+        if tap and self._tap is not None:
+            self._tap.channel(topic, schema, data)
+            self._tapped[cid] = topic
+        return cid
 
     def _write_preamble(self, now: float) -> None:
         h = self.header
@@ -268,6 +316,9 @@ class IterationLogWriter:
             "climb_rate": self._climb[k] if climb_rate is None else climb_rate,
         }
         self._write(self._sample_ch, dumps(rec), now)
+        if self._position is not None:
+            tf = foxglove.frame_transform(now, x1, self._position)
+            self._write(self._wk[names.TOPIC_TF], dumps(tf), now)
         self._samples += 1
         self._first_k = k if self._first_k is None else self._first_k
         self._last_k = k
@@ -297,6 +348,25 @@ class IterationLogWriter:
         }
         self._write(self._path_ch, dumps(rec), now)
 
+    def position(self, ned: Vec3, now: float) -> None:
+        """LOCAL_POSITION_NED (m from home): where the vehicle's pose is drawn from now on,
+        and the flown path (written at most every ``FLOWN_PATH_PERIOD_S``)."""
+        self._position = ned
+        self._flown.append(ned)
+        if now - self._flown_at >= FLOWN_PATH_PERIOD_S:
+            self._write_flown(now)
+
+    def _write_flown(self, now: float) -> None:
+        self._flown_at = now
+        self._flown_written = len(self._flown)
+        msg = foxglove.poses_in_frame(now, self._flown)
+        self._write(self._wk[names.TOPIC_PATH_FLOWN], dumps(msg), now)
+
+    def location(self, lat: float, lon: float, alt_amsl: float, now: float) -> None:
+        """GLOBAL_POSITION_INT, for Foxglove's map panel."""
+        msg = foxglove.location_fix(now, lat, lon, alt_amsl)
+        self._write(self._wk[names.TOPIC_FIX], dumps(msg), now)
+
     def mavlink(self, direction: names.Direction, msg: Any, now: float) -> None:
         """A pymavlink message received ("in") or sent ("out"): decoded on
         /mavlink/<dir>/<TYPE>, and its frame bytes on /mavlink/<dir>/raw. A sent message
@@ -314,6 +384,7 @@ class IterationLogWriter:
                 names.mavlink_schema(msg_type),
                 "jsonschema",
                 mavlink_schema(type(msg), msg_type),
+                tap=False,  # every frame, several hundred a second: the log's, not a viewer's
             )
             self._decoded_ch[key] = ch
         t = _ns(now)
@@ -335,12 +406,18 @@ class IterationLogWriter:
             raise ValueError(f"unknown event kind {kind!r} (known: {sorted(names.EVENT_KINDS)})")
         rec = {"kind": kind, "message": message, "time_boot_ms": time_boot_ms, "k": k, "data": data}
         self._write(self._event_ch, dumps(rec), now)
+        self._write(self._wk[names.TOPIC_LOG], dumps(foxglove.log_entry(now, kind, message)), now)
 
     def _write(self, channel: int, payload: bytes, now: float) -> None:
         if self._closed:
             raise ValueError(f"{self.path}: the log is closed")
         t = _ns(now)
         self._mcap.add_message(channel, t, payload, t)
+        self._latest = max(self._latest, now)
+        topic = self._tapped.get(channel)
+        if topic is not None:
+            assert self._tap is not None
+            self._tap.message(topic, payload, t)
         self.maybe_flush(now)
 
     # -- durability ------------------------------------------------------------------------
@@ -369,6 +446,8 @@ class IterationLogWriter:
         """Write the outcome and the summary section, fsync, close. Idempotent."""
         if self._closed:
             return
+        if self._flown_written < len(self._flown):  # the track to its end
+            self._write_flown(self._latest)
         self._closed = True
         try:
             outcome, reason = self._outcome or (

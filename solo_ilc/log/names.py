@@ -64,3 +64,13 @@ EVENT_KINDS = frozenset(
         "learning",
     }
 )
+
+# Foxglove's well-known schemas (JSON-encoded), beside the channels above: what its 3D, map
+# and log panels show without any setup, the same in a pass log and live (``log.foxglove``).
+TOPIC_TF = "/foxglove/tf"  # foxglove.FrameTransform: the vehicle in the map frame
+TOPIC_PATH_PLANNED = "/foxglove/path/planned"  # foxglove.PosesInFrame, once per pass
+TOPIC_PATH_FLOWN = "/foxglove/path/flown"  # foxglove.PosesInFrame, the track so far
+TOPIC_FIX = "/foxglove/fix"  # foxglove.LocationFix, per GLOBAL_POSITION_INT
+TOPIC_LOG = "/foxglove/log"  # foxglove.Log, per event
+TOPIC_PASS = "/ilc/pass"  # live only: each pass's metrics at its end (fly --json's row)
+SCHEMA_PASS = "solo_ilc.PassReport"

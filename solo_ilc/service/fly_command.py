@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from solo_ilc.config import DEFAULT_CONFIG, REPO_ROOT
+from solo_ilc.service import live
 
 if TYPE_CHECKING:
     from solo_ilc.service.run_report import RunReport
@@ -22,6 +23,13 @@ if TYPE_CHECKING:
 
 DEFAULT_MISSION = REPO_ROOT / "missions" / "solo-sine.yaml"
 EXIT_REFUSED = 3
+
+
+def live_address(text: str) -> live.LiveAddress:
+    try:
+        return live.LiveAddress.parse(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def learning_rate(text: str) -> float:
@@ -60,6 +68,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--target-sysid", type=int, help="the vehicle's system id (default: first)")
     p.add_argument("--no-plot", action="store_true", help="do not write learning.png")
     p.add_argument("--no-progress", action="store_true", help="no live bar")
+    default = live.LiveAddress()  # argparse does not pass a const through ``type``
+    p.add_argument("--live", nargs="?", const=default, default=None, metavar="HOST:PORT",
+                   type=live_address,
+                   help="serve the run to Foxglove over its WebSocket protocol (default "
+                   f"{default.host}:{default.port}; needs {live.INSTALL_HINT})")  # fmt: skip
     sim = p.add_argument_group("the bundled simulator (without --connect)")
     sim.add_argument("--scenario", default="nominal", help="config/scenarios/NAME or a path")
     sim.add_argument("--inner-loop", choices=("paper", "arducopter"), default=None)
@@ -101,6 +114,7 @@ def options_from(args: argparse.Namespace) -> FlyOptions:
         lockstep_clock=True if args.lockstep and args.connect else None,
         progress=not args.no_progress,
         plot=not args.no_plot,
+        live=args.live,
     )
 
 
@@ -133,6 +147,10 @@ def fly_report(
 
     if options.iterations < 1:
         print(f"solo-ilc {name}: --iterations must be >= 1", file=sys.stderr)
+        return 2, None
+    if options.live is not None and not live.available():
+        print(f"solo-ilc {name}: --live needs the foxglove-sdk package: {live.INSTALL_HINT}",
+              file=sys.stderr)  # fmt: skip
         return 2, None
     console = Console(json_output=json_output, progress=options.progress and stderr_is_terminal())
     try:

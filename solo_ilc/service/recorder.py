@@ -1,5 +1,7 @@
 """Everything the link sees, into the open pass log: every frame in and out (decoded and
-raw, in wire order, including frames the codec refused) and the link's events.
+raw, in wire order, including frames the codec refused), the link's events, and the
+vehicle's position for the log's Foxglove scene (``IterationLogWriter.position``,
+``location``).
 
 One ``Recorder`` per run, attached to the vehicle once; ``open(writer)`` points it at the
 log of the pass being flown (the reset before it included), ``close()`` detaches. The
@@ -17,7 +19,9 @@ from solo_ilc.link.codec import Frame
 from solo_ilc.link.events import (
     ArmedChanged,
     Event,
+    GlobalPositionReceived,
     LinkWarning,
+    LocalPositionReceived,
     ModeChanged,
     RateOverridden,
     RateRestored,
@@ -105,10 +109,15 @@ class Recorder:
         w = self.writer
         if w is None:
             return
-        rec = event_record(ev)
-        if rec is not None:
-            kind, message, data = rec
-            try:
+        try:
+            if isinstance(ev, LocalPositionReceived):
+                s = ev.sample
+                w.position((s.x, s.y, s.z), s.time_boot_ms / 1000.0)
+            elif isinstance(ev, GlobalPositionReceived):
+                g = ev.sample
+                w.location(g.lat, g.lon, g.alt, g.time_boot_ms / 1000.0)
+            elif (rec := event_record(ev)) is not None:
+                kind, message, data = rec
                 w.event(kind, message, self.now(), **data)
-            except Exception as exc:
-                self._failed(exc)
+        except Exception as exc:
+            self._failed(exc)

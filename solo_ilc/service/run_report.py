@@ -29,6 +29,8 @@ class PassReport:
     latency_ms: dict[str, float] | None = None  # p50, p99, jitter_p99 (PassData.timing_ms)
     # rms_m, max_m, end_m, vertical_rms_m against the planned path; None without one
     path: dict[str, float] | None = None
+    # fly --live: payloads its queue dropped during this pass (None: not live)
+    live_dropped: int | None = None
 
     def as_json(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)

@@ -76,6 +76,7 @@ from solo_ilc.service.learning_step import (
     pass_errors_deg,
     pass_metrics,
 )
+from solo_ilc.service.live import LiveAddress, LiveServer
 from solo_ilc.service.pass_loop import EndKind, PassData, PassEnd, PassFlight, PassLaw
 from solo_ilc.service.plots import learning_plot
 from solo_ilc.service.preflight import PreflightError, VehicleFacts, preflight
@@ -118,6 +119,7 @@ class FlyOptions:
     progress: bool = False
     plot: bool = True
     handle_sigint: bool = True
+    live: LiveAddress | None = None  # serve the run to Foxglove (``service.live``)
 
 
 @dataclass
@@ -128,6 +130,7 @@ class RunHooks:
     on_sample: Callable[[int, int, AttitudeSample], None] | None = None  # (j, k, sample)
     wrap_law: Callable[[int, PassLaw], PassLaw] | None = None
     on_pass: Callable[[PassReport], None] | None = None
+    on_live: Callable[[LiveServer], None] | None = None  # the server is up, before connecting
 
 
 def default_run_dir(mission: MissionReference) -> Path:
@@ -248,6 +251,7 @@ class Run:
         self.pass_mode = mode_number(cfg.fly.pass_mode)
         self.baseline: tuple[int, float] | None = None  # (pass, total ITAE) learning began at
         self.path: PathLearning | None = None  # a waypoint run that learns its path
+        self.live: LiveServer | None = None
 
     @property
     def v(self) -> Vehicle:
@@ -268,6 +272,9 @@ class Run:
             loop.add_signal_handler(signal.SIGINT, self.on_sigint)
         try:
             async with contextlib.AsyncExitStack() as stack:
+                if self.o.live is not None:
+                    self._serve_live(self.o.live)
+                    stack.callback(self._stop_live)
                 connection = self.o.connect
                 if connection is None:
                     spec = dataclasses.replace(
@@ -302,6 +309,19 @@ class Run:
             if self.o.handle_sigint:
                 loop.remove_signal_handler(signal.SIGINT)
         return self.report
+
+    def _serve_live(self, address: LiveAddress) -> None:
+        self.live = live = LiveServer(address)
+        self.console.say(
+            f"live: {live.url} (Foxglove: Open connection, Foxglove WebSocket; "
+            "layout docs/foxglove-layout.json)"
+        )
+        if self.hooks.on_live is not None:
+            self.hooks.on_live(live)
+
+    def _stop_live(self) -> None:
+        assert self.live is not None
+        self.live.close()
 
     def on_sigint(self) -> None:
         if self.interrupted or self.phase is None:
@@ -468,6 +488,9 @@ class Run:
         for _ in range(self.o.iterations):
             j = ff.iteration
             report, end, data, stop = await self._fly_pass(j, attempt, ff)
+            if self.live is not None:
+                report.live_dropped = self.live.take_dropped()
+                self.live.pass_metrics(report.as_json(), round(self._now() * 1e9))
             self.report.passes.append(report)
             self._show(report)
             if self.hooks.on_pass is not None:
@@ -575,7 +598,11 @@ class Run:
             vehicle=vehicle_map,
         )
         writer = IterationLogWriter(
-            path, header_, max(0.0, v.link_time()), flush_interval=cfg.fly.flush_interval_s
+            path,
+            header_,
+            max(0.0, v.link_time()),
+            flush_interval=cfg.fly.flush_interval_s,
+            tap=self.live,
         )
         flight: PassFlight | None = None
         reset_s: float | None = None
@@ -759,6 +786,8 @@ class Run:
         self.console.say(row(tr, first, self.mission.position is not None))
         if r.outcome != "completed":
             self.console.say(f"      {r.kind}: {r.reason}")
+        if r.live_dropped is not None:
+            self.console.say(f"      live: {r.live_dropped} message(s) dropped by the queue")
 
     def _plot(self) -> None:
         if not self.o.plot or not any(r.outcome == "completed" for r in self.rows):

@@ -53,6 +53,11 @@ def test_the_mcap_library_reads_every_channel_with_a_schema(flown: FlownPass) ->
             "/mavlink/out/SET_ATTITUDE_TARGET": ("json", "jsonschema"),
             "/mavlink/in/raw": ("mavlink", "mavlink"),
             "/mavlink/out/raw": ("mavlink", "mavlink"),
+            # Foxglove's well-known scene (no planned path: an attitude profile)
+            names.TOPIC_TF: ("json", "jsonschema"),
+            names.TOPIC_PATH_FLOWN: ("json", "jsonschema"),
+            names.TOPIC_FIX: ("json", "jsonschema"),
+            names.TOPIC_LOG: ("json", "jsonschema"),
         }
         assert set(topics) == set(expected)
         for topic, (enc, schema_enc) in expected.items():

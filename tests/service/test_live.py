@@ -1,0 +1,221 @@
+"""``fly --live``: a lockstep run on the bundled simulator served over Foxglove's WebSocket
+protocol, watched by two viewers (``foxglove.websocket.v1``, which foxglove-sdk's server
+only accepts under its new name ``foxglove.sdk.v1``; the ``websockets`` package):
+one reads everything, one subscribes and then never reads. The pass log of the same run
+is checked against Foxglove's published JSON Schemas (npm's @foxglove/schemas, dumped by
+the Makefile into .venv/foxglove-schemas.json)."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import subprocess
+import sys
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import pytest
+from mcap.reader import make_reader
+from service_harness import fly_run, options
+
+from solo_ilc.log import names, read_iteration_log
+from solo_ilc.service.fly_command import add_arguments
+from solo_ilc.service.live import LiveServer
+from solo_ilc.service.live_viewer import Viewer
+from solo_ilc.service.run_report import RunReport
+from solo_ilc.service.runner import RunHooks
+from tests.intrusion.proc_sockets import inet_sockets
+
+REPO = Path(__file__).resolve().parents[2]
+SCHEMAS = Path(os.environ.get("SOLO_ILC_FOXGLOVE_SCHEMAS", REPO / ".venv/foxglove-schemas.json"))
+HOME = (-35.363261, 149.165230)
+# A 10 m leg north and back at 10 m: a planned path, a flown one, a map fix, in ~15 s.
+LEG = f"""QGC WPL 110
+0\t1\t0\t16\t0\t0\t0\t0\t{HOME[0]:.8f}\t{HOME[1]:.8f}\t584.0\t1
+1\t0\t3\t22\t0\t0\t0\t0\t0\t0\t10.0\t1
+2\t0\t3\t16\t0\t0\t0\t0\t{HOME[0] + 10 / 111320:.8f}\t{HOME[1]:.8f}\t10.0\t1
+3\t0\t3\t16\t0\t0\t0\t0\t{HOME[0]:.8f}\t{HOME[1]:.8f}\t10.0\t1
+"""
+WELL_KNOWN = {
+    names.TOPIC_TF: "foxglove.FrameTransform",
+    names.TOPIC_PATH_PLANNED: "foxglove.PosesInFrame",
+    names.TOPIC_PATH_FLOWN: "foxglove.PosesInFrame",
+    names.TOPIC_FIX: "foxglove.LocationFix",
+    names.TOPIC_LOG: "foxglove.Log",
+}
+
+
+class ViewerThread:
+    """A viewer on its own event loop and thread, as a separate app would be."""
+
+    def __init__(self, url: str, *, reading: bool) -> None:
+        self.viewer = Viewer(reading=reading)
+        self.loop = asyncio.new_event_loop()
+        self.stop = asyncio.Event()
+        self.error: BaseException | None = None
+        self.thread = threading.Thread(target=self._run, args=(url,), daemon=True)
+        self.thread.start()
+
+    def _run(self, url: str) -> None:
+        try:
+            self.loop.run_until_complete(self.viewer.run(url, self.stop))
+        except BaseException as exc:
+            self.error = exc
+
+    def close(self) -> None:
+        self.loop.call_soon_threadsafe(self.stop.set)
+        self.thread.join(10)
+        assert self.error is None, repr(self.error)
+
+
+class Watched:
+    def __init__(self) -> None:
+        self.viewers: list[ViewerThread] = []
+        self.port = 0
+        self.listening: list[Any] = []
+        self.samples_mid_pass = 0
+
+    def on_live(self, server: LiveServer) -> None:
+        self.port = server.port
+        self.viewers = [ViewerThread(server.url, reading=r) for r in (True, False)]
+
+    def on_sample(self, j: int, k: int, s: Any) -> None:
+        if k == 300:  # well inside the pass: what the viewer has by now came while it flew
+            reader = self.viewers[0].viewer
+            self.samples_mid_pass = len(reader.messages.get(names.TOPIC_SAMPLE, []))
+            self.listening = inet_sockets(os.getpid())
+
+
+@pytest.fixture(scope="module")
+def watched(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[RunReport, Watched]]:
+    tmp_path = tmp_path_factory.mktemp("live")
+    mission = tmp_path / "leg.waypoints"
+    mission.write_text(LEG)
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    live = parser.parse_args(["--live", ":0"]).live  # the CLI's address, host left out
+    w = Watched()
+    opts = options(tmp_path, mission, live=live)
+    try:
+        report = fly_run(opts, RunHooks(on_live=w.on_live, on_sample=w.on_sample))
+    finally:
+        for v in w.viewers:
+            v.close()
+    yield report, w
+
+
+def test_the_live_default_is_foxgloves_port_on_loopback() -> None:
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    a = parser.parse_args(["--live"]).live
+    assert (a.host, a.port) == ("127.0.0.1", 8765)
+    assert parser.parse_args([]).live is None
+    b = parser.parse_args(["--live", "0.0.0.0:9000"]).live
+    assert (b.host, b.port) == ("0.0.0.0", 9000)
+
+
+def test_the_server_listens_on_loopback_only(watched: tuple[RunReport, Watched]) -> None:
+    _, w = watched
+    mine = [s for s in w.listening if s.proto.startswith("tcp") and s.port == w.port]
+    assert [(s.host, s.state) for s in mine] == [("127.0.0.1", "LISTEN")] + [
+        ("127.0.0.1", "ESTABLISHED")
+    ] * (len(mine) - 1), [str(s) for s in mine]
+    assert len(mine) == 3  # the listener and the two viewers' connections
+
+
+def test_a_viewer_decodes_the_pass_while_it_flies(watched: tuple[RunReport, Watched]) -> None:
+    report, w = watched
+    (p,) = report.passes
+    assert p.outcome == "completed", p.reason
+    assert w.samples_mid_pass > 0  # samples came before the pass ended
+    viewer = w.viewers[0].viewer
+    assert viewer.subprotocol == "foxglove.sdk.v1"
+    ch = viewer.channels
+    for topic, schema_name in {names.TOPIC_SAMPLE: names.SCHEMA_SAMPLE, **WELL_KNOWN}.items():
+        assert ch[topic]["schemaName"] == schema_name
+        assert (ch[topic]["encoding"], ch[topic]["schemaEncoding"]) == ("json", "jsonschema")
+    assert not [t for t in ch if t.startswith("/mavlink/")]
+    log = read_iteration_log(p.log)
+    by_k = {int(k): i for i, k in enumerate(log.samples.k)}
+    got = viewer.messages[names.TOPIC_SAMPLE]
+    assert len(got) > 0.9 * len(log.samples)  # a reading viewer gets (nearly) every sample
+    check = _validator(json.loads(ch[names.TOPIC_SAMPLE]["schema"]))
+    for t, payload in got:
+        doc = json.loads(payload)
+        check.validate(doc)
+        i = by_k[doc["k"]]
+        assert t == round(log.samples.log_time[i] * 1e9)
+        for key in ("x1", "x_d", "u_eq", "u_ilc", "u_hat"):
+            assert doc[key] == getattr(log.samples, key)[i].tolist(), key
+    for topic in WELL_KNOWN:
+        check = _validator(json.loads(ch[topic]["schema"]))
+        assert viewer.messages[topic], topic
+        for _, payload in viewer.messages[topic]:
+            check.validate(json.loads(payload))
+    (metrics,) = viewer.messages[names.TOPIC_PASS]
+    row = json.loads(metrics[1])
+    # sent as the pass ended: before it was learned from
+    assert row == json.loads(json.dumps(p.as_json())) | {"learned": None}
+    assert row["itae"] == p.itae and row["live_dropped"] == p.live_dropped
+
+
+def test_a_viewer_that_never_reads_does_not_hold_the_pass(
+    watched: tuple[RunReport, Watched],
+) -> None:
+    report, w = watched
+    (p,) = report.passes
+    assert p.outcome == "completed" and p.missing == 0, p.reason
+    assert isinstance(p.live_dropped, int)  # counted (what our queue dropped)
+    stalled = sum(len(m) for m in w.viewers[1].viewer.messages.values())
+    read = sum(len(m) for m in w.viewers[0].viewer.messages.values())
+    assert stalled < read / 10  # it really stopped reading
+
+
+def _validator(schema: dict[str, Any]) -> Any:
+    cls = jsonschema.validators.validator_for(schema)
+    cls.check_schema(schema)
+    return cls(schema)
+
+
+def _published() -> dict[str, Any]:
+    if not SCHEMAS.exists():
+        pytest.fail(f"{SCHEMAS} missing: `make {SCHEMAS.relative_to(REPO)}` installs it")
+    return dict(json.loads(SCHEMAS.read_text()))
+
+
+def test_every_well_known_message_in_the_log_validates_against_foxgloves_schemas(
+    watched: tuple[RunReport, Watched],
+) -> None:
+    report, _ = watched
+    published = {name: _validator(s) for name, s in _published().items()}
+    seen: dict[str, int] = {}
+    with open(report.passes[0].log, "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages():
+            if schema is None or not schema.name.startswith("foxglove."):
+                continue
+            assert WELL_KNOWN[channel.topic] == schema.name
+            assert channel.message_encoding == "json" and schema.encoding == "jsonschema"
+            doc = json.loads(message.data)
+            published[schema.name.removeprefix("foxglove.")].validate(doc)
+            seen[channel.topic] = seen.get(channel.topic, 0) + 1
+    assert set(seen) == set(WELL_KNOWN), seen
+    assert seen[names.TOPIC_PATH_PLANNED] == 1
+    assert seen[names.TOPIC_TF] >= len(read_iteration_log(report.passes[0].log).samples)
+
+
+def test_live_without_the_extra_is_refused_naming_the_install(tmp_path: Path) -> None:
+    code = (
+        "import sys; sys.modules['foxglove'] = None; from solo_ilc.cli import main; "
+        f"sys.exit(main(['fly', '--live', '--run', {str(tmp_path / 'run')!r}]))"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code], check=False, capture_output=True, text=True, timeout=60
+    )
+    assert r.returncode == 2, r.stderr
+    assert "pip install solo-ilc[live]" in r.stderr
+    assert not (tmp_path / "run").exists()  # refused before anything started
