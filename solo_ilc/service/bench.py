@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import io
 import itertools
 import json
@@ -34,6 +35,7 @@ from solo_ilc.bench.registry import BenchOptions, BenchRow, percentile, register
 from solo_ilc.link.config import LinkConfig
 from solo_ilc.link.telemetry import AttitudeSample
 from solo_ilc.link.vehicle import Vehicle
+from solo_ilc.service.live import LiveAddress
 from solo_ilc.service.run_report import Console
 from solo_ilc.service.runner import FlyOptions, RunHooks, fly
 from solo_ilc.service.simulator import EmbeddedSimulator, SimulatorSpec
@@ -91,14 +93,18 @@ def _options(directory: Path, seconds: float, spec: SimulatorSpec) -> FlyOptions
     )
 
 
-def runner_timing(seconds: float) -> dict[str, float]:
-    """One real-time pass of ``seconds`` at 100 Hz with everything on: its timing, ms."""
+def runner_timing(
+    seconds: float, live: LiveAddress | None = None, hooks: RunHooks | None = None
+) -> dict[str, float]:
+    """One real-time pass of ``seconds`` at 100 Hz with everything on (and served live,
+    with ``live``): its timing, ms."""
     with tempfile.TemporaryDirectory(prefix="solo-ilc-bench-") as tmp:
-        report = asyncio.run(fly(_options(Path(tmp), seconds, _REAL_TIME), _quiet()))
+        opts = dataclasses.replace(_options(Path(tmp), seconds, _REAL_TIME), live=live)
+        report = asyncio.run(fly(opts, _quiet(), hooks))
     (p,) = report.passes
     if p.outcome != "completed" or p.latency_ms is None:
         raise RuntimeError(f"the bench pass did not complete: {p.reason}")
-    return {**p.latency_ms, "samples": float(p.samples)}
+    return {**p.latency_ms, "samples": float(p.samples), "dropped": float(p.live_dropped or 0)}
 
 
 async def _bare_link(seconds: float, log: Path) -> dict[str, float]:

@@ -104,13 +104,12 @@ class LiveServer:
         self._fox = foxglove
         self._context = foxglove.Context()
         self._latched: dict[str, tuple[bytes, int]] = {}
-        listener: Any = _Listener(self)  # the SDK's ServerListener protocol, structurally
         self._server = foxglove.start_server(
             name="solo-ilc",
             host=address.host,
             port=address.port,
             context=self._context,
-            server_listener=listener,
+            server_listener=_listener(self),
         )
         self.host = address.host
         self._channels: dict[str, Any] = {}
@@ -176,14 +175,15 @@ class LiveServer:
         self._server.stop()
 
 
-class _Listener:
-    """foxglove-sdk's ``ServerListener``: only subscriptions matter here."""
+def _listener(server: LiveServer) -> Any:
+    """A foxglove-sdk ``ServerListener`` (its other callbacks keep their no-op defaults)."""
+    from foxglove.websocket import ServerListener  # noqa: PLC0415 - the optional extra
 
-    def __init__(self, server: LiveServer) -> None:
-        self.server = server
+    class Listener(ServerListener):
+        def on_subscribe(self, client: Any, channel: Any) -> None:
+            server.subscribed(str(channel.topic))
 
-    def on_subscribe(self, client: Any, channel: Any) -> None:
-        self.server.subscribed(str(channel.topic))
+    return Listener()
 
 
 def _pass_schema() -> bytes:

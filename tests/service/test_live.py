@@ -25,7 +25,7 @@ from service_harness import fly_run, options
 
 from solo_ilc.log import names, read_iteration_log
 from solo_ilc.service.fly_command import add_arguments
-from solo_ilc.service.live import LiveServer
+from solo_ilc.service.live import BoundedQueue, LiveAddress, LiveServer
 from solo_ilc.service.live_viewer import Viewer
 from solo_ilc.service.run_report import RunReport
 from solo_ilc.service.runner import RunHooks
@@ -219,3 +219,27 @@ def test_live_without_the_extra_is_refused_naming_the_install(tmp_path: Path) ->
     assert r.returncode == 2, r.stderr
     assert "pip install solo-ilc[live]" in r.stderr
     assert not (tmp_path / "run").exists()  # refused before anything started
+
+
+def test_a_full_queue_drops_and_counts_without_blocking() -> None:
+    q = BoundedQueue(3)
+    for i in range(5):
+        q.put(i)  # nobody drains: the last two are dropped, the producer never waits
+    assert q.dropped == 2
+    assert [q.get() for _ in range(3)] == [0, 1, 2]
+
+
+def test_drops_are_counted_per_pass() -> None:
+    server = LiveServer(LiveAddress(port=0), capacity=4)
+    drained = server.queue
+    try:
+        server.channel("/t", "t", b"{}")
+        server.queue = BoundedQueue(2)  # one nobody drains: as a drain thread starved
+        for _ in range(5):
+            server.message("/t", b"{}", 0)
+        assert server.take_dropped() == 3
+        server.message("/t", b"{}", 0)
+        assert server.take_dropped() == 1  # this pass's only
+    finally:
+        server.queue = drained
+        server.close()
