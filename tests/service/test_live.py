@@ -243,3 +243,36 @@ def test_drops_are_counted_per_pass() -> None:
     finally:
         server.queue = drained
         server.close()
+
+
+def _tiles(node: Any) -> Iterator[str]:
+    if isinstance(node, str):
+        yield node
+    else:
+        yield from _tiles(node["first"])
+        yield from _tiles(node["second"])
+
+
+def test_the_layout_shows_what_a_pass_log_has(watched: tuple[RunReport, Watched]) -> None:
+    """docs/foxglove-layout.json: every panel placed, every topic one a waypoint pass log
+    carries, every plotted field in that channel's schema (a renamed field breaks this)."""
+    report, _ = watched
+    layout = json.loads((REPO / "docs" / "foxglove-layout.json").read_text())
+    panels = layout["configById"]
+    assert sorted(_tiles(layout["layout"])) == sorted(panels)
+    kinds = {p.partition("!")[0] for p in panels}
+    assert {"3D", "map", "Plot", "RawMessages", "Log"} <= kinds
+    channels = read_iteration_log(report.passes[0].log).channels
+    topics: set[str] = set()
+    for pid, cfg in panels.items():
+        topics |= set(cfg.get("topics", {}))
+        topics |= {cfg[k] for k in ("followTopic", "topicToRender", "topicPath") if k in cfg}
+        for series in cfg.get("paths", []):
+            topic, _, field = series["value"].partition(".")
+            name, _, index = field.partition("[")
+            props = json.loads(channels[topic].schema)["properties"]
+            assert name in props, (pid, series["value"])
+            assert int(index.rstrip("]")) < props[name]["maxItems"], series["value"]
+            topics.add(topic)
+    assert topics <= set(channels), topics - set(channels)
+    assert {names.TOPIC_PATH_PLANNED, names.TOPIC_PATH_FLOWN, names.TOPIC_FIX} <= topics
