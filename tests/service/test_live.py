@@ -19,11 +19,15 @@ from pathlib import Path
 from typing import Any
 
 import jsonschema
+import numpy as np
 import pytest
 from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
 from service_harness import fly_run, options
 
+from solo_ilc.cli import main
 from solo_ilc.log import names, read_iteration_log
+from solo_ilc.replay import replay_mcap
 from solo_ilc.service.fly_command import add_arguments
 from solo_ilc.service.live import BoundedQueue, LiveAddress, LiveServer
 from solo_ilc.service.live_viewer import Viewer
@@ -276,3 +280,54 @@ def test_the_layout_shows_what_a_pass_log_has(watched: tuple[RunReport, Watched]
             topics.add(topic)
     assert topics <= set(channels), topics - set(channels)
     assert {names.TOPIC_PATH_PLANNED, names.TOPIC_PATH_FLOWN, names.TOPIC_FIX} <= topics
+
+
+def _without_foxglove(src: str, dst: Path) -> None:
+    """``src`` as a log from before the well-known channels: everything but /foxglove/*."""
+    with open(src, "rb") as f, open(dst, "wb") as out:
+        reader = make_reader(f)
+        w = Writer(out, compression=CompressionType.ZSTD)
+        w.start()
+        ids: dict[int, int] = {}
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            if channel.topic.startswith("/foxglove/"):
+                continue
+            if channel.id not in ids:
+                sid = 0 if schema is None else w.register_schema(
+                    schema.name, schema.encoding, schema.data
+                )  # fmt: skip
+                ids[channel.id] = w.register_channel(channel.topic, channel.message_encoding, sid)
+            w.add_message(ids[channel.id], message.log_time, message.data, message.publish_time)
+        for m in reader.iter_metadata():
+            w.add_metadata(m.name, m.metadata)
+        for a in reader.iter_attachments():
+            w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
+        w.finish()
+
+
+def test_replay_and_report_read_logs_with_and_without_the_new_channels(
+    watched: tuple[RunReport, Watched], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    report, _ = watched
+    (p,) = report.passes
+    old = tmp_path / "iter-0000.mcap"
+    _without_foxglove(p.log, old)
+    new_log, old_log = read_iteration_log(p.log), read_iteration_log(old)
+    assert any(t.startswith("/foxglove/") for t in new_log.channels)
+    assert not any(t.startswith("/foxglove/") for t in old_log.channels)
+    assert new_log.complete and old_log.complete
+    for key in ("k", "x1", "u_hat", "u_ilc"):
+        np.testing.assert_array_equal(getattr(new_log.samples, key), getattr(old_log.samples, key))
+    assert new_log.events == old_log.events
+    assert new_log.path_track is not None and old_log.path_track is not None
+    np.testing.assert_array_equal(new_log.path_track.position, old_log.path_track.position)
+    assert p.learned is not None
+    learned = np.load(p.learned)["u_ilc"]
+    for log in (p.log, str(old)):
+        np.testing.assert_array_equal(replay_mcap([log]).feedforward.u_ilc, learned)
+    rows = []
+    for log, out in ((p.log, "new"), (str(old), "old")):
+        assert main(["report", log, "--out", str(tmp_path / out), "--json"]) == 0
+        rows.append(json.loads(capsys.readouterr().out)["passes"])
+    assert [r["itae"] for r in rows[0]] == [r["itae"] for r in rows[1]]
+    assert rows[0][0]["itae"] == pytest.approx(p.itae, rel=1e-12)
