@@ -13,6 +13,12 @@ happen inside any record call.
 
 Times: ``now`` is the caller's clock in seconds, written as MCAP log time in ns; the pass
 runner uses vehicle time (time_boot_ms / 1000), which keeps lockstep runs plottable.
+
+Beside its own channels the log carries Foxglove's well-known scene (``log.foxglove``):
+the vehicle's pose with each sample once a position came (``position``), the planned path
+at the start, the flown one each second, the location (``location``), each event as a
+``foxglove.Log``. A ``tap`` gets every message of these and of the ``/ilc/*`` channels as
+written (``fly --live``), never the MAVLink ones.
 """
 
 from __future__ import annotations

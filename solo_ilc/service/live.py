@@ -23,6 +23,7 @@ import threading
 from dataclasses import dataclass
 from typing import Any
 
+from solo_ilc.configio import ConfigError
 from solo_ilc.log import names
 
 DEFAULT_HOST = "127.0.0.1"  # like every listener of ours (docs/security.md)
@@ -104,13 +105,17 @@ class LiveServer:
         self._fox = foxglove
         self._context = foxglove.Context()
         self._latched: dict[str, tuple[bytes, int]] = {}
-        self._server = foxglove.start_server(
-            name="solo-ilc",
-            host=address.host,
-            port=address.port,
-            context=self._context,
-            server_listener=_listener(self),
-        )
+        try:
+            self._server = foxglove.start_server(
+                name="solo-ilc",
+                host=address.host,
+                port=address.port,
+                context=self._context,
+                server_listener=_listener(self),
+            )
+        except RuntimeError as exc:  # the SDK's FoxgloveError: the port taken, a bad host
+            where = f"{address.host}:{address.port}"
+            raise ConfigError("--live", where, f"cannot serve: {exc}") from exc
         self.host = address.host
         self._channels: dict[str, Any] = {}
         self.queue = BoundedQueue(capacity)

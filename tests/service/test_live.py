@@ -11,6 +11,7 @@ import argparse
 import asyncio
 import json
 import os
+import socket
 import subprocess
 import sys
 import threading
@@ -26,6 +27,7 @@ from mcap.writer import CompressionType, Writer
 from service_harness import fly_run, options
 
 from solo_ilc.cli import main
+from solo_ilc.configio import ConfigError
 from solo_ilc.log import names, read_iteration_log
 from solo_ilc.replay import replay_mcap
 from solo_ilc.service.fly_command import add_arguments
@@ -223,6 +225,15 @@ def test_live_without_the_extra_is_refused_naming_the_install(tmp_path: Path) ->
     assert r.returncode == 2, r.stderr
     assert "pip install solo-ilc[live]" in r.stderr
     assert not (tmp_path / "run").exists()  # refused before anything started
+
+
+def test_a_port_already_taken_is_refused_naming_it(tmp_path: Path) -> None:
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        with pytest.raises(ConfigError, match=f"--live: 127.0.0.1:{port}: cannot serve: .*in use"):
+            LiveServer(LiveAddress(port=port))
 
 
 def test_a_full_queue_drops_and_counts_without_blocking() -> None:
