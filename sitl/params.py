@@ -241,6 +241,10 @@ class ParamStore:
     def spec(self, name: str) -> ParamSpec:
         return self._specs[name]
 
+    def as_dict(self) -> dict[str, float]:
+        """Every value by name (a copy)."""
+        return dict(self._values)
+
     @property
     def count(self) -> int:
         return len(self._wire)

@@ -26,11 +26,11 @@ from sitl.face.codec import Keyring, MavCodec
 from sitl.face.face import VehicleFace
 from sitl.face.outbox import ALL, Message
 from sitl.faults import LinkFaults
-from sitl.firmware import PROFILES
+from sitl.firmware import PROFILES, FirmwareProfile
 from sitl.params import ParamError, ParamStore, param_table
-from sitl.scenario import load_scenario, scenario_path
+from sitl.scenario import Scenario, load_scenario, scenario_path
 from sitl.vehicle.vehicle import ARDUCOPTER, PAPER, Vehicle
-from solo_ilc.config import DEFAULT_CONFIG, load_config
+from solo_ilc.config import DEFAULT_CONFIG, SoloConfig, load_config
 from solo_ilc.configio import ConfigError
 
 M = mavlink
@@ -68,46 +68,62 @@ def _set_param(store: ParamStore, name: str, value: float, source: str | Path, k
         raise ConfigError(source, key, str(exc)) from exc
 
 
+@dataclass
+class VehicleSetup:
+    """The simulated vehicle as options, a config and a scenario make it (what
+    ``Simulation`` drives behind its links, and what ``solo_ilc.sweep`` steps directly)."""
+
+    firmware: FirmwareProfile
+    inner: str  # paper, arducopter
+    params: ParamStore
+    vehicle: Vehicle
+
+
+def make_vehicle(
+    options: SimOptions, config: SoloConfig, scenario: Scenario, scenario_source: str | Path
+) -> VehicleSetup:
+    fw_name = options.firmware or scenario.firmware
+    if fw_name not in PROFILES:
+        raise ConfigError("--firmware", "", f"must be one of {sorted(PROFILES)}")
+    firmware = PROFILES[fw_name]
+    inner = options.inner_loop or scenario.inner_loop
+    if inner not in ("paper", "arducopter"):
+        raise ConfigError("--inner-loop", "", "must be paper or arducopter")
+    if not 1 <= options.sysid <= 255:
+        raise ConfigError("--sysid", "", "must be 1..255")
+    vc, il = config.vehicle, config.inner_loop
+    table = param_table(
+        sysid=options.sysid,
+        sim_dt=config.controller.dt,
+        pid=(il.kp, il.ki, il.kd),
+        hover_throttle=vc.mass * vc.gravity / (4.0 * vc.motor_max_thrust),
+        lockstep=options.lockstep,
+        speedup=options.speedup,
+        inner_loop=PAPER if inner == "paper" else ARDUCOPTER,
+    )
+    params = ParamStore(table, firmware.name)
+    for name, value in scenario.params.items():
+        _set_param(params, name, value, scenario_source, f"params.{name}")
+    for name, value in options.params.items():
+        _set_param(params, name, value, "--param", name)
+    if options.inner_loop is not None:
+        params.set("SIM_INNER_LOOP", PAPER if inner == "paper" else ARDUCOPTER, force=True)
+    vehicle = Vehicle(config, scenario, params, seed=options.seed, modes=list(firmware.modes))
+    return VehicleSetup(firmware, inner, params, vehicle)
+
+
 class Simulation:
     def __init__(self, options: SimOptions) -> None:
         self.options = options
         self.config = load_config(options.config)
         scen_file = scenario_path(options.scenario)
         self.scenario = load_scenario(scen_file)
-        fw_name = options.firmware or self.scenario.firmware
-        if fw_name not in PROFILES:
-            raise ConfigError("--firmware", "", f"must be one of {sorted(PROFILES)}")
-        self.firmware = PROFILES[fw_name]
-        inner = options.inner_loop or self.scenario.inner_loop
-        if inner not in ("paper", "arducopter"):
-            raise ConfigError("--inner-loop", "", "must be paper or arducopter")
-        if not 1 <= options.sysid <= 255:
-            raise ConfigError("--sysid", "", "must be 1..255")
-        vc, il = self.config.vehicle, self.config.inner_loop
-        table = param_table(
-            sysid=options.sysid,
-            sim_dt=self.config.controller.dt,
-            pid=(il.kp, il.ki, il.kd),
-            hover_throttle=vc.mass * vc.gravity / (4.0 * vc.motor_max_thrust),
-            lockstep=options.lockstep,
-            speedup=options.speedup,
-            inner_loop=PAPER if inner == "paper" else ARDUCOPTER,
-        )
-        self.params = ParamStore(table, self.firmware.name)
-        for name, value in self.scenario.params.items():
-            _set_param(self.params, name, value, scen_file, f"params.{name}")
-        for name, value in options.params.items():
-            _set_param(self.params, name, value, "--param", name)
-        if options.inner_loop is not None:
-            self.params.set("SIM_INNER_LOOP", PAPER if inner == "paper" else ARDUCOPTER, force=True)
+        setup = make_vehicle(options, self.config, self.scenario, scen_file)
+        self.firmware = setup.firmware
+        inner = setup.inner
+        self.params = setup.params
         self.sysid = options.sysid
-        self.vehicle = Vehicle(
-            self.config,
-            self.scenario,
-            self.params,
-            seed=options.seed,
-            modes=list(self.firmware.modes),
-        )
+        self.vehicle = setup.vehicle
         self.keyring = Keyring(options.signing_key if self.firmware.signing else None)
         self.log = EventLog(options.log)
         self.face = VehicleFace(

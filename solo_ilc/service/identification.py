@@ -92,7 +92,23 @@ def check(
     rates: Rates,
 ) -> IdentificationResult:
     """Fit the loop from the flown identification and check the margin of ``gains``."""
-    a = recorded(flight, dt)
+    return check_recorded(
+        recorded(flight, dt), dt, gains, lead=lead, qfilter_hz=qfilter_hz,
+        learn_axes=learn_axes, rates=rates,
+    )  # fmt: skip
+
+
+def check_recorded(
+    a: dict[str, NDArray[Any]],
+    dt: float,
+    gains: IlsmcGains,
+    *,
+    lead: int,
+    qfilter_hz: float | None,
+    learn_axes: tuple[bool, bool, bool],
+    rates: Rates,
+) -> IdentificationResult:
+    """``check`` on the arrays of ``recorded`` (what ``solo_ilc.sweep`` flies in-process)."""
     fit = identify_loop(a["u_hat"], a["x1"], a["x2"], dt, a["valid"])
     model = fit.second_order
     kw = {"lead": lead, "qfilter_hz": qfilter_hz, "learn_axes": learn_axes, "rates": rates}

@@ -49,6 +49,31 @@ class ResetAbortedError(Exception):
         super().__init__(reason)
 
 
+def settled(
+    c: FlyConfig,
+    p: StartPoint,
+    ned: tuple[float, float, float],
+    vel: tuple[float, float, float],
+    angles: tuple[float, float, float],
+    rates: tuple[float, float, float],
+) -> tuple[bool, tuple[float, float, float]]:
+    """Whether the vehicle is settled at ``p`` now, and (distance m, lean deg, yaw error
+    deg) as last seen (``fly.reset_tolerance_m``, ``settle_*``)."""
+    dist = math.dist(ned, (p.north, p.east, p.down))
+    speed = math.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2)
+    lean = math.degrees(max(abs(angles[0]), abs(angles[1])))
+    yaw_err = math.degrees(abs(wrap_pi(angles[2] - p.yaw)))
+    rate = math.degrees(max(abs(r) for r in rates))
+    ok = (
+        dist <= c.reset_tolerance_m
+        and speed <= c.settle_speed
+        and lean <= c.settle_lean_deg
+        and rate <= c.settle_rate_dps
+        and yaw_err <= c.settle_yaw_deg
+    )
+    return ok, (dist, lean, yaw_err)
+
+
 class Reset:
     def __init__(self, vehicle: Vehicle, start: StartPoint, cfg: FlyConfig) -> None:
         self.v = vehicle
@@ -77,23 +102,14 @@ class Reset:
         self._settle_time = t
 
     def _settled_now(self, s: AttitudeSample) -> bool:
-        c, p = self.cfg, self.start
         here = self.v.latest_local
         if here is None:
             return False
-        dist = math.dist((here.x, here.y, here.z), (p.north, p.east, p.down))
-        speed = math.sqrt(here.vx**2 + here.vy**2 + here.vz**2)
-        lean = math.degrees(max(abs(s.roll), abs(s.pitch)))
-        yaw_err = math.degrees(abs(wrap_pi(s.yaw - p.yaw)))
-        rate = math.degrees(max(abs(r) for r in s.rates))
-        self._last = (dist, lean, yaw_err)
-        return (
-            dist <= c.reset_tolerance_m
-            and speed <= c.settle_speed
-            and lean <= c.settle_lean_deg
-            and rate <= c.settle_rate_dps
-            and yaw_err <= c.settle_yaw_deg
-        )
+        ok, self._last = settled(
+            self.cfg, self.start, (here.x, here.y, here.z), (here.vx, here.vy, here.vz),
+            s.angles, s.rates,
+        )  # fmt: skip
+        return ok
 
     def _done(self) -> bool:
         if self.aborted is not None:

@@ -84,6 +84,7 @@ from solo_ilc.service.readiness import ReadyWait
 from solo_ilc.service.recorder import Recorder
 from solo_ilc.service.reset import Reset, ResetAbortedError, StartPoint
 from solo_ilc.service.run_report import Console, PassReport, RunReport
+from solo_ilc.service.settings import FlyConfig
 from solo_ilc.service.simulator import EmbeddedSimulator, SimulatorSpec
 from solo_ilc.service.thrust import ClimbRateThrust, CollectiveThrust, Thrust
 
@@ -128,6 +129,12 @@ class RunHooks:
     on_sample: Callable[[int, int, AttitudeSample], None] | None = None  # (j, k, sample)
     wrap_law: Callable[[int, PassLaw], PassLaw] | None = None
     on_pass: Callable[[PassReport], None] | None = None
+
+
+def learning_diverges(fly_cfg: FlyConfig, total: float, base: float) -> bool:
+    """A pass's total ITAE beyond ``fly.divergence_ratio`` times the unlearned pass's, and
+    above ``fly.divergence_floor`` (below it a ratio of tiny numbers means nothing)."""
+    return total > fly_cfg.divergence_ratio * base and total > fly_cfg.divergence_floor
 
 
 def default_run_dir(mission: MissionReference) -> Path:
@@ -532,11 +539,7 @@ class Run:
         if self.baseline is None:
             self.baseline = (r.iteration, total)
         first, base = self.baseline
-        if (
-            first != r.iteration
-            and total > fly_cfg.divergence_ratio * base
-            and total > fly_cfg.divergence_floor
-        ):
+        if first != r.iteration and learning_diverges(fly_cfg, total, base):
             lost = r.missing / max(1, r.samples + r.missing)
             return RunStoppedError(
                 f"learning diverges: pass {r.iteration}'s ITAE {total:.4g} deg s^2 is "

@@ -1,0 +1,1 @@
+"""solo-ilc sweep: many in-process learning runs over gains, scenarios and seeds."""
