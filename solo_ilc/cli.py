@@ -21,6 +21,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "replay": ("solo_ilc.replay.command", "logs (.mcap, .bin, .tlog) to the next feedforward"),
     "report": ("solo_ilc.report.command", "an HTML report (and PNGs) of a run or a flight"),
     "fly": ("solo_ilc.service.fly_command", "fly a mission pass after pass, learning after each"),
+    "sweep": ("solo_ilc.sweep.command", "many in-process learning runs over gains and worlds"),
     "demo": ("solo_ilc.service.demo_command", "the main job: fly, learn and plot on the simulator"),
 }
 

@@ -21,7 +21,8 @@ differs from a lockstep ``fly``: the take-off and each reset settle through the 
 GUIDED position controller but from slightly different states (LOCAL_POSITION_NED's rate
 and the position target's repeat are not modelled), so the stream's phase and each pass's
 start differ by a few ticks; a lossy-link scenario's faults (``sitl.faults``, on the
-link) do not apply; the waypoint path's learning is not run.
+link) do not apply; a waypoint mission's path error is measured (the vehicle's position
+at each sample against the planned path) but the path itself is not learned.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ from solo_ilc.control.inner_model import InnerLoopModel
 from solo_ilc.control.iteration import IlsmcLearner
 from solo_ilc.control.margin import MarginReport
 from solo_ilc.control.metrics import TrackingMetrics
+from solo_ilc.control.path_metrics import PathErrors, path_errors
 from solo_ilc.link.copter_modes import GUIDED
 from solo_ilc.link.errors import TargetRefusedError
 from solo_ilc.link.quaternion import from_euler
@@ -114,6 +116,7 @@ class FastPass:
     reason: str
     metrics: TrackingMetrics | None
     data: PassData
+    path: PathErrors | None = None  # against the planned path (waypoint missions)
 
 
 @dataclass
@@ -147,6 +150,7 @@ class FastPath:
             raise FastPathError(f"controller.dt {self.dt:g} s is not a multiple of the tick")
         self.mission = setup.mission
         self.start = StartPoint(0.0, 0.0, 0.0, 0.0)
+        self.flown = np.zeros((0, 3))
 
     # -- getting there -----------------------------------------------------------------
 
@@ -203,9 +207,11 @@ class FastPath:
     def stream(
         self, n: int, answer: Callable[[int, Vec3, Vec3], tuple[Vec3, float]], marker: int | None
     ) -> tuple[PassData, str | None]:
-        """One target per ATTITUDE sample for n samples; (what flew, why it stopped early)."""
+        """One target per ATTITUDE sample for n samples; (what flew, why it stopped early).
+        Where the vehicle was at each sample (NED, m) goes into ``self.flown``."""
         v, guided, ratio = self.v, self.guided, self.ratio
         data = PassData.empty(n)
+        self.flown = flown = np.full((n, 3), np.nan)
         x1s, x2s, us, valid = data.x1, data.x2, data.u_hat, data.valid
         for k in range(n):
             v.sense()
@@ -222,6 +228,7 @@ class FastPath:
             q = cast(Quat, _Q32.unpack(_Q32.pack(*from_euler(r, p, y))))
             guided.set_attitude_target(cast(Any, _Target(q, _f32(thrust))))
             x1s[k], x2s[k], us[k], valid[k] = y1, y2, (r, p, y), True
+            flown[k] = v.ne[0], v.ne[1], -v.alt
             if k == n - 1 and marker is not None:
                 v.end_pass()
             v.step()
@@ -294,9 +301,11 @@ def _passes(fp: FastPath, learner: IlsmcLearner, thrust: Thrust, passes: int) ->
             break
         data, stopped = fp.fly_pass(j, learner.law(), thrust)
         metrics = pass_metrics(fp.mission, data) if data.samples else None
+        planned = fp.mission.position
+        path = None if planned is None else path_errors(planned, fp.flown, data.valid)
         if stopped is not None:
             kind, _, reason = stopped.partition(": ")
-            out.append(FastPass(j, cast(Outcome, kind), reason, metrics, data))
+            out.append(FastPass(j, cast(Outcome, kind), reason, metrics, data, path))
             break
         assert metrics is not None
         total = sum(metrics.itae.values())
@@ -304,8 +313,9 @@ def _passes(fp: FastPath, learner: IlsmcLearner, thrust: Thrust, passes: int) ->
             base = total
         elif learning_diverges(fly_cfg, total, base):
             why = f"ITAE {total:.4g} deg s^2 is {total / base:.2f} times pass 0's {base:.4g}"
-            out.append(FastPass(j, "diverged", why, metrics, data))
+            out.append(FastPass(j, "diverged", why, metrics, data, path))
             break
-        out.append(FastPass(j, "completed", f"all {fp.mission.n} samples flown", metrics, data))
+        flown = f"all {fp.mission.n} samples flown"
+        out.append(FastPass(j, "completed", flown, metrics, data, path))
         learner.learn(data.x1, data.x2, data.valid)
     return out

@@ -1,0 +1,59 @@
+"""``solo-ilc sweep FILE --out DIR`` and ``solo-ilc sweep report DIR``.
+
+The first runs every point of the sweep file not yet in DIR (the fast path, embedded:
+a process pool as wide as the machine, or ``--workers N``) and writes DIR/results.parquet;
+the second turns DIR into DIR/report.html and its PNGs. Exit 0 when every point has a
+result, 1 when some failed after their retries (listed), 2 for a bad sweep file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("file", help="the sweep file (YAML), or 'report' to report on DIR")
+    p.add_argument("dir", nargs="?", type=Path, help="with 'report': the sweep directory")
+    p.add_argument("--out", type=Path, help="the sweep directory (resumable)")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--x", help="report: the heat map's x axis (default: the sweep file's)")
+    p.add_argument("--y", help="report: the heat map's y axis")
+
+
+def run(args: argparse.Namespace) -> int:
+    from solo_ilc.configio import ConfigError  # noqa: PLC0415
+
+    if args.file == "report":
+        from solo_ilc.sweep.report import write_report  # noqa: PLC0415
+
+        if args.dir is None:
+            raise ConfigError("sweep report", "", "give the sweep directory: sweep report DIR")
+        rep = write_report(args.dir, x=args.x, y=args.y)
+        print(rep.summary)
+        print(f"report: {rep.html}")
+        if rep.false_accepts:
+            print(
+                f"BUG: the margin check accepted {rep.false_accepts} setting(s) that diverged "
+                "in the sweep (see the report)",
+                file=sys.stderr,
+            )
+        return 0
+    from solo_ilc.sweep.execute import run_sweep  # noqa: PLC0415
+    from solo_ilc.sweep.spec import load_sweep  # noqa: PLC0415
+
+    if args.out is None:
+        raise ConfigError("--out", "", "give the sweep directory: sweep FILE --out DIR")
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("--workers", "", "must be at least 1")
+    sweep = load_sweep(args.file)
+    s = run_sweep(sweep, args.out, workers=args.workers, progress=not args.no_progress)
+    print(
+        f"{s.points} points: {s.skipped} already done, {s.done} run, {len(s.failed)} failed "
+        f"in {s.wall_s:.1f} s; results: {args.out / 'results.parquet'}"
+    )
+    for point, error in s.failed:
+        print(f"FAILED {point.id} {dict(point.settings)} seed {point.seed}: {error}")
+    return 1 if s.failed else 0

@@ -1,0 +1,209 @@
+"""``solo-ilc sweep report DIR``: DIR/report.html with its PNGs, from DIR/results.parquet.
+
+Over two chosen axes (the sweep file's ``report.x``/``report.y``, else its first two; a
+one-axis sweep is a single row), each cell the mean over seeds and the other axes' values:
+
+- ``final-itae.png``: the last pass's total ITAE (deg s^2, log colour scale);
+- ``passes-10x.png`` / ``passes-100x.png``: the first pass whose total ITAE is 10x / 100x
+  below pass 0's (blank: never within the sweep's passes);
+- ``boundary.png``: per cell, whether learning contracted (every pass flown, no
+  divergence, the last pass below the first) against what the identification's margin
+  check predicted (ArduCopter's loop; the paper loop has no check).
+
+A setting the check accepted and that did not contract is a false accept: the check said
+it is safe to fly and it is not. The report lists each of them at the top in red, and the
+command says so on stderr. A false refusal (refused, yet it contracted) is conservatism.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from solo_ilc.configio import ConfigError
+from solo_ilc.sweep.execute import SWEEP_META
+from solo_ilc.sweep.results import read_results
+
+
+@dataclass(frozen=True)
+class RunVerdict:
+    """One point: its settings, whether it contracted, what the check said."""
+
+    settings: dict[str, Any]
+    seed: int
+    contracted: bool
+    margin_ok: bool | None
+    itae: list[float]  # total per pass flown
+
+
+@dataclass(frozen=True)
+class SweepReport:
+    html: Path
+    runs: int
+    false_accepts: int
+    false_refusals: int
+    summary: str
+
+
+def verdicts(rows: list[dict[str, Any]], keys: list[str]) -> list[RunVerdict]:
+    by_point: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        by_point.setdefault(r["point"], []).append(r)
+    out = []
+    for passes in by_point.values():
+        passes.sort(key=lambda r: r["pass"])
+        first = passes[0]
+        itae = [r["itae_total"] for r in passes if r.get("itae_total") is not None]
+        ok = all(r["outcome"] == "completed" for r in passes) and first["pass"] == 0
+        contracted = ok and len(itae) >= 2 and itae[-1] < itae[0]
+        out.append(
+            RunVerdict(
+                {k: first.get(k) for k in keys}, first.get("seed", 0), contracted,
+                first.get("margin_ok"), itae,
+            )
+        )  # fmt: skip
+    return out
+
+
+def _passes_to(itae: list[float], factor: float) -> float:
+    for j, v in enumerate(itae):
+        if v <= itae[0] / factor:
+            return float(j)
+    return math.nan
+
+
+def _grid(
+    runs: list[RunVerdict], x: str, y: str | None, value: Any
+) -> tuple[list[Any], list[Any], np.ndarray[Any, Any]]:
+    xs = sorted({r.settings[x] for r in runs}, key=str if not _numeric(runs, x) else float)
+    ys = [None] if y is None else sorted({r.settings[y] for r in runs}, key=_sort_key(runs, y))
+    cells: dict[tuple[Any, Any], list[float]] = {}
+    for r in runs:
+        cells.setdefault((r.settings[x], None if y is None else r.settings[y]), []).append(value(r))
+    grid = np.full((len(ys), len(xs)), np.nan)
+    for (cx, cy), vals in cells.items():
+        finite = [v for v in vals if math.isfinite(v)]
+        grid[ys.index(cy), xs.index(cx)] = np.mean(finite) if finite else np.nan
+    return xs, ys, grid
+
+
+def _numeric(runs: list[RunVerdict], key: str) -> bool:
+    return all(isinstance(r.settings[key], int | float) for r in runs)
+
+
+def _sort_key(runs: list[RunVerdict], key: str) -> Any:
+    return float if _numeric(runs, key) else str
+
+
+def _heat(path: Path, title: str, xs: list[Any], ys: list[Any], grid: Any, x: str, y: str | None,
+          *, log: bool = False, marks: Any = None) -> None:  # fmt: skip
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+    from matplotlib.colors import LogNorm  # noqa: PLC0415
+
+    fig, ax = plt.subplots(figsize=(1.2 + 0.9 * len(xs), 1.6 + 0.6 * len(ys)))
+    finite = grid[np.isfinite(grid)]
+    norm = LogNorm() if log and finite.size and finite.min() > 0 else None
+    im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis", norm=norm)
+    fig.colorbar(im, ax=ax)
+    ax.set_xticks(range(len(xs)), [f"{v:g}" if isinstance(v, float) else str(v) for v in xs])
+    ax.set_yticks(range(len(ys)), [f"{v:g}" if isinstance(v, float) else str(v) for v in ys])
+    ax.set_xlabel(x)
+    ax.set_ylabel(y or "")
+    for (i, j), text in np.ndenumerate(marks if marks is not None else np.full(grid.shape, "")):
+        if text:
+            ax.text(j, i, text, ha="center", va="center", color="white", fontsize=8)
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _boundary_marks(runs: list[RunVerdict], x: str, y: str | None) -> tuple[Any, Any, Any, Any]:
+    xs, ys, contracted = _grid(runs, x, y, lambda r: 1.0 if r.contracted else 0.0)
+    _, _, predicted = _grid(
+        runs, x, y, lambda r: math.nan if r.margin_ok is None else float(r.margin_ok)
+    )
+    marks = np.full(contracted.shape, "", dtype=object)
+    for (i, j), c in np.ndenumerate(contracted):
+        p = predicted[i, j]
+        marks[i, j] = ("C" if c == 1 else "D" if c == 0 else "?") + (
+            "" if math.isnan(p) else ("/ok" if p == 1 else "/no" if p == 0 else "/mixed")
+        )
+    return xs, ys, contracted, marks
+
+
+def write_report(out: Path, *, x: str | None = None, y: str | None = None) -> SweepReport:
+    table = read_results(out)
+    rows = table.to_pylist()
+    meta = _sweep_meta(out)
+    keys = meta.get("axes") or [c for c in table.column_names if "." in c]
+    if not keys:
+        raise ConfigError(out, "", "the sweep has no axes to report over")
+    for k in (x, y):
+        if k is not None and k not in keys:
+            raise ConfigError(out, "", f"{k!r} is not one of the axes {keys}")
+    x = x or meta.get("x") or keys[0]
+    y = y or meta.get("y") or next((k for k in keys if k != x), None)
+    runs = verdicts(rows, keys)
+    fa = [r for r in runs if r.margin_ok is True and not r.contracted]
+    fr = [r for r in runs if r.margin_ok is False and r.contracted]
+    figs = []
+    xs, ys, g = _grid(runs, x, y, lambda r: r.itae[-1] if r.itae else math.nan)
+    _heat(out / "final-itae.png", "final pass total ITAE (deg s^2)", xs, ys, g, x, y, log=True)
+    figs.append("final-itae.png")
+    for f in (10, 100):
+        xs, ys, g = _grid(runs, x, y, lambda r, f=f: _passes_to(r.itae, f) if r.itae else math.nan)
+        _heat(out / f"passes-{f}x.png", f"passes to {f}x below pass 0", xs, ys, g, x, y)
+        figs.append(f"passes-{f}x.png")
+    xs, ys, c, marks = _boundary_marks(runs, x, y)
+    _heat(out / "boundary.png", "contracted (C) or not (D) / margin check ok or no",
+          xs, ys, c, x, y, marks=marks)  # fmt: skip
+    figs.append("boundary.png")
+    checked = sum(r.margin_ok is not None for r in runs)
+    summary = (
+        f"{len(runs)} runs, {sum(r.contracted for r in runs)} contracted; margin check on "
+        f"{checked}: {len(fa)} false accept(s), {len(fr)} false refusal(s)"
+    )
+    page = _html(out.name, summary, fa, fr, figs)
+    path = out / "report.html"
+    path.write_text(page)
+    return SweepReport(path, len(runs), len(fa), len(fr), summary)
+
+
+def _sweep_meta(out: Path) -> dict[str, Any]:
+    """The axis keys in the sweep file's order and its report.x / report.y (sweep.json)."""
+    f = out / SWEEP_META
+    return dict(json.loads(f.read_text())) if f.exists() else {}
+
+
+def _html(name: str, summary: str, fa: list[RunVerdict], fr: list[RunVerdict],
+          figs: list[str]) -> str:  # fmt: skip
+    def items(runs: list[RunVerdict]) -> str:
+        return "".join(
+            f"<li>{html.escape(json.dumps(r.settings), quote=False)} seed {r.seed}: ITAE per pass "
+            f"{', '.join(f'{v:.3g}' for v in r.itae)}</li>"
+            for r in runs
+        )
+
+    alarm = (
+        f'<div style="color:#b00;font-weight:bold">BUG: {len(fa)} setting(s) the margin check '
+        f"accepted did not contract:<ul>{items(fa)}</ul></div>"
+        if fa
+        else ""
+    )
+    refusals = f"<details><summary>false refusals</summary><ul>{items(fr)}</ul></details>"
+    images = "".join(f'<p><img src="{f}" alt="{f}"></p>' for f in figs)
+    return (
+        f"<!doctype html><html><head><meta charset='utf-8'><title>sweep {html.escape(name)}"
+        f"</title></head><body><h1>sweep {html.escape(name)}</h1>{alarm}"
+        f"<p>{html.escape(summary)}</p>{refusals}{images}</body></html>"
+    )

@@ -1,0 +1,154 @@
+"""A tiny sweep end to end: the Parquet rows, resuming, retries, the pool, the report."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import pyarrow.parquet as pq
+import pytest
+
+from solo_ilc.cli import main
+from solo_ilc.sweep import execute
+from solo_ilc.sweep.execute import run_point, run_sweep
+from solo_ilc.sweep.fastpath import FastSetup, fly_fast
+from solo_ilc.sweep.report import write_report
+from solo_ilc.sweep.spec import Point, load_sweep
+
+LAM = "config.controller.lambda"
+
+
+def test_rows_per_run_and_pass_match_the_fast_path_run(paper_sweep: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    s = run_sweep(load_sweep(paper_sweep), out, workers=1, progress=False)
+    assert (s.points, s.skipped, s.done, s.failed) == (2, 0, 2, [])
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    assert len(rows) == 2 * 3
+    assert {(r[LAM], r["pass"]) for r in rows} == {(lam, j) for lam in (0.5, 0.9) for j in range(3)}
+    assert all(r["outcome"] == "completed" and r["margin_ok"] is None for r in rows)
+    for key in ("itae", "rms", "max", "effort_peak", "effort_total", "chattering"):
+        assert all(r[f"{key}_roll"] > 0 for r in rows), key
+    # the same point flown directly: the same numbers
+    sweep = load_sweep(paper_sweep)
+    point = Point(((LAM, 0.9),), 0)
+    cfg, scen, params = sweep.setup(point)
+    run = fly_fast(FastSetup(cfg, scen, sweep.mission(cfg), "paper", params=params), 3)
+    got = sorted((r for r in rows if r[LAM] == 0.9), key=lambda r: r["pass"])
+    for r, p in zip(got, run.passes, strict=True):
+        assert p.metrics is not None
+        assert r["itae_roll"] == p.metrics.itae["roll"]
+        assert r["itae_total"] == pytest.approx(sum(p.metrics.itae.values()), rel=1e-12)
+    # learning: 0.9 falls faster than 0.5 (Figure 7's message, on three passes)
+    last = {r[LAM]: r["itae_total"] for r in rows if r["pass"] == 2}
+    first = {r[LAM]: r["itae_total"] for r in rows if r["pass"] == 0}
+    assert first[0.5] == first[0.9] and last[0.9] < last[0.5] < first[0.5]
+
+
+def test_a_finished_point_is_skipped_and_a_killed_sweep_loses_only_running_points(
+    paper_sweep: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "out"
+    sweep = load_sweep(paper_sweep)
+    ran: list[str] = []
+
+    def killed_after_one(sw: Any, todo: list[Point], on_done: Any) -> None:
+        on_done(todo[0], run_point(str(sw.file), todo[0]), None)
+        ran.append(todo[0].id)
+        raise KeyboardInterrupt  # the second point was running
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(sweep, out, runner=killed_after_one, progress=False)
+    assert [p.name for p in (out / "points").iterdir()] == [f"{ran[0]}.json"]
+    s = run_sweep(sweep, out, workers=1, progress=False)
+    assert (s.skipped, s.done) == (1, 1)
+    again = run_sweep(sweep, out, workers=1, progress=False)
+    assert (again.skipped, again.done) == (2, 0)
+    assert pq.read_table(out / "results.parquet").num_rows == 6
+
+
+def test_a_failing_task_is_retried_then_reported_never_dropped(
+    paper_sweep: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:  # fmt: skip
+    calls: dict[float, int] = {}
+    real = execute.run_point
+
+    def flaky(file: str, point: Point) -> dict[str, Any]:
+        lam = dict(point.settings)[LAM]
+        calls[lam] = calls.get(lam, 0) + 1
+        if lam == 0.9 or calls[lam] == 1:  # 0.5 fails once, 0.9 always
+            raise RuntimeError(f"worker fault at lambda {lam}")
+        return real(file, point)
+
+    monkeypatch.setattr(execute, "run_point", flaky)
+    out = tmp_path / "out"
+    code = main(["sweep", str(paper_sweep), "--out", str(out), "--workers", "1", "--no-progress"])
+    assert code == 1
+    assert calls == {0.5: 2, 0.9: 2}  # retries: 1 (the default)
+    printed = capsys.readouterr().out
+    assert "1 failed" in printed and "FAILED" in printed and "worker fault at lambda 0.9" in printed
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    errors = [r for r in rows if r["outcome"] == "error"]
+    assert len(errors) == 1 and errors[0][LAM] == 0.9 and "worker fault" in errors[0]["reason"]
+    monkeypatch.setattr(execute, "run_point", real)
+    s = run_sweep(load_sweep(paper_sweep), out, workers=1, progress=False)
+    assert (s.skipped, s.done, s.failed) == (1, 1, [])  # tried again, and now done
+    assert not list((out / "points").glob("*.error.json"))
+
+
+def test_the_process_pool_gives_the_inline_results(paper_sweep: Path, tmp_path: Path) -> None:
+    sweep = load_sweep(paper_sweep)
+    run_sweep(sweep, tmp_path / "a", workers=1, progress=False)
+    run_sweep(sweep, tmp_path / "b", workers=2, progress=False)
+
+    def table(d: Path) -> list[tuple[Any, ...]]:
+        rows = pq.read_table(d / "results.parquet").to_pylist()
+        return sorted((r[LAM], r["pass"], r["itae_roll"], r["chattering_yaw"]) for r in rows)
+
+    assert table(tmp_path / "a") == table(tmp_path / "b")
+
+
+def _result(lam: float, mu: float, margin_ok: bool | None, itae: list[float]) -> dict[str, Any]:
+    point = Point((("config.arducopter.lambda", lam), ("config.arducopter.mu", mu)), 0)
+    outcome = ["completed"] * len(itae)
+    if itae[-1] > 2 * itae[0]:
+        outcome[-1] = "diverged"
+    return {
+        "id": point.id, "settings": [list(s) for s in point.settings], "seed": 0,
+        "inner_loop": "arducopter", "unflown": None, "margin_ok": margin_ok,
+        "margin_factor": 0.5, "wall_s": 0.1,
+        "passes": [
+            {"pass": j, "outcome": o, "reason": "", "itae": {"roll": v, "pitch": 0.0, "yaw": 0.0}}
+            for j, (v, o) in enumerate(zip(itae, outcome, strict=True))
+        ],
+    }  # fmt: skip
+
+
+def test_the_report_counts_false_accepts_and_refusals(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "out"
+    (out / "points").mkdir(parents=True)
+    results = [
+        _result(0.5, 1.0, True, [10.0, 1.0, 0.05]),  # accepted, contracts
+        _result(1.5, 1.0, True, [10.0, 30.0]),  # accepted, diverges: a false accept
+        _result(0.5, 2.0, False, [10.0, 5.0, 2.0]),  # refused, contracts: a false refusal
+        _result(1.5, 2.0, False, [10.0, 40.0]),  # refused, diverges
+    ]
+    for r in results:
+        (out / "points" / f"{r['id']}.json").write_text(json.dumps(r))
+    (out / "sweep.json").write_text(
+        json.dumps({"axes": ["config.arducopter.lambda", "config.arducopter.mu"]})
+    )
+    from solo_ilc.sweep.results import write_parquet  # noqa: PLC0415
+
+    write_parquet(out)
+    rep = write_report(out)
+    assert (rep.runs, rep.false_accepts, rep.false_refusals) == (4, 1, 1)
+    page = rep.html.read_text()
+    assert "BUG: 1 setting(s)" in page and '"config.arducopter.lambda": 1.5' in page
+    for png in ("final-itae.png", "passes-10x.png", "passes-100x.png", "boundary.png"):
+        assert (out / png).stat().st_size > 1000
+    assert main(["sweep", "report", str(out)]) == 0
+    assert "BUG: the margin check accepted 1 setting(s)" in capsys.readouterr().err
