@@ -22,6 +22,7 @@ SECTION_MODULES: list[str] = [
     "solo_ilc.replay.bench",
     "solo_ilc.service.bench",
     "solo_ilc.service.path_bench",
+    "solo_ilc.sweep.bench",
 ]
 
 

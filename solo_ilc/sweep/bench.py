@@ -1,0 +1,98 @@
+"""``solo-ilc bench --section sweep``: the fast path per pass against the lockstep link's
+pass in the same run, and a small embedded sweep's throughput.
+
+The fast-path pass is a 20 s pass of missions/solo-sine-like sines over ArduCopter's
+400 Hz cascade (8000 vehicle ticks, 2000 law samples), with eq. (60)'s update after it,
+from a vehicle already airborne and identified; the baseline is ``sitl.bench``'s lockstep
+pass of the same length, a lean MAVLink client answering every sample over TCP.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+from sitl.bench import lockstep_pass
+from sitl.scenario import load_scenario
+from solo_ilc.bench.registry import BenchOptions, BenchRow, median, register
+from solo_ilc.config import DEFAULT_CONFIG, load_config
+from solo_ilc.mission import MissionLimits, load_mission
+from solo_ilc.service.bench import sine_profile
+from solo_ilc.service.inner_loop import LoopKind, choose_inner_loop, make_learner
+from solo_ilc.service.thrust import ClimbRateThrust
+from solo_ilc.sweep.execute import run_sweep
+from solo_ilc.sweep.fastpath import FastPath, FastSetup
+from solo_ilc.sweep.spec import load_sweep
+
+PASS_S = 20.0
+FAST_TARGET_MS = 20.0  # issue 13: >= 1000x real time for a 20 s pass
+SWEEP_TARGET_S = 600.0  # issue 13: 1,000 runs x 10 passes in 10 minutes, embedded
+
+
+def fast_pass_s(kind: LoopKind, scenario: str, repeats: int) -> list[float]:
+    """Wall seconds per pass (flight and learning update), ``repeats`` passes of one run."""
+    cfg = load_config(DEFAULT_CONFIG)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = sine_profile(Path(tmp), PASS_S)
+        mission = load_mission(path, cfg.controller.dt, MissionLimits.unchecked(89.0))
+    fp = FastPath(FastSetup(cfg, load_scenario(scenario), mission, kind))
+    fp.airborne()
+    choice = choose_inner_loop(fp.params, cfg)
+    model = choice.model if choice.model is not None else fp.identify()[0]
+    learner = make_learner(choice.kind, model, cfg, fp.mission, fp.limits.lean_limit)
+    thrust = ClimbRateThrust(fp.mission.climb_rate, fp.params)
+    out = []
+    for j in range(repeats):
+        fp.reset()
+        t0 = time.perf_counter()
+        data, _ = fp.fly_pass(j, learner.law(), thrust)
+        learner.learn(data.x1, data.x2, data.valid)
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+_SWEEP = """\
+name: bench
+base: {mission: sine.yaml, scenario: nominal, inner_loop: arducopter}
+axes:
+  - {key: config.arducopter.lambda, values: [0.5, 0.7, 0.9, 1.1]}
+seeds: [0]
+passes: 10
+"""
+
+
+def small_sweep(quick: bool) -> tuple[float, int, int]:
+    """(wall s, runs, passes) of a 4-run x 10-pass embedded sweep of 20 s ArduCopter passes."""
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        sine_profile(d, 6.0 if quick else PASS_S, "sine")
+        (d / "bench.yaml").write_text(textwrap.dedent(_SWEEP))
+        t0 = time.perf_counter()
+        s = run_sweep(load_sweep(d / "bench.yaml"), d / "out", progress=False)
+        return time.perf_counter() - t0, s.done, s.done * 10
+
+
+@register("sweep")
+def section(options: BenchOptions) -> list[BenchRow]:
+    reps = options.reps(5, 2)
+    ardu = median(fast_pass_s("arducopter", "nominal", reps)) * 1e3
+    paper = median(fast_pass_s("paper", "paper-5.2", reps)) * 1e3
+    lock = lockstep_pass("arducopter", PASS_S) * 1e3
+    wall, runs, passes = small_sweep(options.quick)
+    workers = os.cpu_count() or 1
+    per_pass = wall / max(passes, 1)
+    projected = 1000 * 10 * per_pass
+    return [
+        BenchRow("sweep", "fast path: 20 s pass, ArduCopter 400 Hz, + learning", ardu, "ms",
+                 lock, "lockstep pass over MAVLink", FAST_TARGET_MS,
+                 "one core; per-tick Python: the vehicle's 8000 steps dominate"),
+        BenchRow("sweep", "fast path: 20 s pass, paper loop 100 Hz, + learning", paper, "ms",
+                 note="one core"),
+        BenchRow("sweep", f"embedded sweep: {runs} runs x 10 passes", wall, "s",
+                 note=f"{workers} workers; take-off and identification included"),
+        BenchRow("sweep", "1,000 runs x 10 passes, projected from that", projected, "s",
+                 target=SWEEP_TARGET_S, note=f"{per_pass * 1e3:.0f} ms per pass, all in"),
+    ]  # fmt: skip
