@@ -14,6 +14,7 @@ import tempfile
 import textwrap
 import time
 from pathlib import Path
+from typing import Any
 
 from sitl.bench import lockstep_pass
 from sitl.scenario import load_scenario
@@ -75,6 +76,24 @@ def small_sweep(quick: bool) -> tuple[float, int, int]:
         return time.perf_counter() - t0, s.done, s.done * 10
 
 
+def ray_task_overhead_ms(tasks: int) -> float | None:
+    """Mean wall ms per no-op Ray task on a local instance, submitted all at once and
+    gathered; None without Ray (the optional extra)."""
+    try:
+        import ray  # noqa: PLC0415
+    except ImportError:
+        return None
+    ray.init(num_cpus=os.cpu_count(), include_dashboard=False)
+    try:
+        noop: Any = ray.remote(lambda: None)
+        ray.get([noop.remote() for _ in range(10)])  # workers up
+        t0 = time.perf_counter()
+        ray.get([noop.remote() for _ in range(tasks)])
+        return (time.perf_counter() - t0) / tasks * 1e3
+    finally:
+        ray.shutdown()
+
+
 @register("sweep")
 def section(options: BenchOptions) -> list[BenchRow]:
     reps = options.reps(5, 2)
@@ -85,7 +104,7 @@ def section(options: BenchOptions) -> list[BenchRow]:
     workers = os.cpu_count() or 1
     per_pass = wall / max(passes, 1)
     projected = 1000 * 10 * per_pass
-    return [
+    rows = [
         BenchRow("sweep", "fast path: 20 s pass, ArduCopter 400 Hz, + learning", ardu, "ms",
                  lock, "lockstep pass over MAVLink", FAST_TARGET_MS,
                  "one core; per-tick Python: the vehicle's 8000 steps dominate"),
@@ -96,3 +115,8 @@ def section(options: BenchOptions) -> list[BenchRow]:
         BenchRow("sweep", "1,000 runs x 10 passes, projected from that", projected, "s",
                  target=SWEEP_TARGET_S, note=f"{per_pass * 1e3:.0f} ms per pass, all in"),
     ]  # fmt: skip
+    overhead = ray_task_overhead_ms(options.reps(500, 100))
+    if overhead is not None:
+        rows.append(BenchRow("sweep", "Ray: per-task overhead, local instance", overhead, "ms",
+                             note="a no-op task, submitted in bulk"))  # fmt: skip
+    return rows

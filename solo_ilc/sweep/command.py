@@ -1,7 +1,8 @@
 """``solo-ilc sweep FILE --out DIR`` and ``solo-ilc sweep report DIR``.
 
 The first runs every point of the sweep file not yet in DIR (the fast path, embedded:
-a process pool as wide as the machine, or ``--workers N``) and writes DIR/results.parquet;
+a process pool as wide as the machine, or ``--workers N``; ``--ray`` on a local Ray
+instance, ``--ray-address ADDRESS`` on a cluster) and writes DIR/results.parquet;
 the second turns DIR into DIR/report.html and its PNGs. Exit 0 when every point has a
 result, 1 when some failed after their retries (listed), 2 for a bad sweep file.
 """
@@ -18,6 +19,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("dir", nargs="?", type=Path, help="with 'report': the sweep directory")
     p.add_argument("--out", type=Path, help="the sweep directory (resumable)")
     p.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
+    p.add_argument("--ray", action="store_true", help="run the points on a local Ray instance")
+    p.add_argument("--ray-address", help="run the points on the Ray cluster at ADDRESS")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.add_argument("--x", help="report: the heat map's x axis (default: the sweep file's)")
     p.add_argument("--y", help="report: the heat map's y axis")
@@ -49,7 +52,14 @@ def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", "", "must be at least 1")
     sweep = load_sweep(args.file)
-    s = run_sweep(sweep, args.out, workers=args.workers, progress=not args.no_progress)
+    runner = None
+    if args.ray or args.ray_address:
+        from solo_ilc.sweep.ray_runner import ray_runner  # noqa: PLC0415
+
+        runner = ray_runner(args.ray_address, args.workers)
+    s = run_sweep(
+        sweep, args.out, workers=args.workers, progress=not args.no_progress, runner=runner
+    )
     print(
         f"{s.points} points: {s.skipped} already done, {s.done} run, {len(s.failed)} failed "
         f"in {s.wall_s:.1f} s; results: {args.out / 'results.parquet'}"

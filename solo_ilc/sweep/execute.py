@@ -24,12 +24,13 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, TextIO, TypeVar
 
 from solo_ilc.log.atomic import atomic_write
 from solo_ilc.sweep.fastpath import FastPathError, FastRun, FastSetup, fly_fast
 from solo_ilc.sweep.spec import Point, Sweep, load_sweep
 
+H = TypeVar("H")  # a running task's handle: a Future, a Ray ObjectRef
 POINTS_DIR = "points"
 SWEEP_META = "sweep.json"  # the axes in order and the report's x and y, for the report
 Result = dict[str, Any]
@@ -230,23 +231,40 @@ def _pool(
     # spawn, not fork: a worker starts from a clean interpreter on every platform (the cost,
     # about a second per worker, is paid once per sweep)
     ctx = multiprocessing.get_context("spawn")
+    file = str(sweep.file)
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        running: dict[Future[Result], tuple[Point, int]] = {}
-        for p in todo:
-            running[pool.submit(run_point, str(sweep.file), p)] = (p, 0)
-        while running:
-            ready, _ = wait(running, return_when=FIRST_COMPLETED)
-            for fut in ready:
-                point, attempt = running.pop(fut)
-                try:
-                    result = fut.result()
-                except Exception as exc:
-                    if attempt < sweep.spec.retries:
-                        running[pool.submit(run_point, str(sweep.file), point)] = (
-                            point,
-                            attempt + 1,
-                        )
-                    else:
-                        on_done(point, None, f"{type(exc).__name__}: {exc}")
-                    continue
-                on_done(point, result, None)
+
+        def submit(p: Point) -> Future[Result]:
+            return pool.submit(run_point, file, p)
+
+        def ready(fs: list[Future[Result]]) -> list[Future[Result]]:
+            return list(wait(fs, return_when=FIRST_COMPLETED)[0])
+
+        schedule(todo, sweep.spec.retries, on_done, submit=submit, ready=ready,
+                 result=lambda f: f.result())  # fmt: skip
+
+
+def schedule(
+    todo: list[Point],
+    retries: int,
+    on_done: Callable[[Point, Result | None, str | None], None],
+    *,
+    submit: Callable[[Point], H],
+    ready: Callable[[list[H]], list[H]],
+    result: Callable[[H], Result],
+) -> None:
+    """Every point as a task (``submit``), each failure submitted again up to ``retries``
+    times and then reported; ``ready`` waits for at least one of the running tasks."""
+    running: dict[H, tuple[Point, int]] = {submit(p): (p, 0) for p in todo}
+    while running:
+        for task in ready(list(running)):
+            point, attempt = running.pop(task)
+            try:
+                res = result(task)
+            except Exception as exc:
+                if attempt < retries:
+                    running[submit(point)] = (point, attempt + 1)
+                else:
+                    on_done(point, None, f"{type(exc).__name__}: {exc}")
+                continue
+            on_done(point, res, None)
