@@ -29,7 +29,7 @@ from solo_ilc.link.telemetry import AttitudeSample
 from solo_ilc.link.vehicle import Vehicle
 from solo_ilc.log.atomic import atomic_write
 from solo_ilc.log.npz import npz_bytes
-from solo_ilc.service.pass_loop import GuardedStream
+from solo_ilc.service.pass_loop import GuardedStream, PassData
 
 FloatArray = NDArray[np.float64]
 IDENTIFICATION_FILE = "identification.npz"
@@ -82,23 +82,6 @@ class IdentificationResult:
 
 
 def check(
-    flight: ExcitationFlight,
-    dt: float,
-    gains: IlsmcGains,
-    *,
-    lead: int,
-    qfilter_hz: float | None,
-    learn_axes: tuple[bool, bool, bool],
-    rates: Rates,
-) -> IdentificationResult:
-    """Fit the loop from the flown identification and check the margin of ``gains``."""
-    return check_recorded(
-        recorded(flight, dt), dt, gains, lead=lead, qfilter_hz=qfilter_hz,
-        learn_axes=learn_axes, rates=rates,
-    )  # fmt: skip
-
-
-def check_recorded(
     a: dict[str, NDArray[Any]],
     dt: float,
     gains: IlsmcGains,
@@ -108,7 +91,8 @@ def check_recorded(
     learn_axes: tuple[bool, bool, bool],
     rates: Rates,
 ) -> IdentificationResult:
-    """``check`` on the arrays of ``recorded`` (what ``solo_ilc.sweep`` flies in-process)."""
+    """Fit the loop from the flown identification (the arrays of ``recorded``) and check
+    the margin of ``gains``."""
     fit = identify_loop(a["u_hat"], a["x1"], a["x2"], dt, a["valid"])
     model = fit.second_order
     kw = {"lead": lead, "qfilter_hz": qfilter_hz, "learn_axes": learn_axes, "rates": rates}
@@ -129,10 +113,9 @@ def check_recorded(
     return IdentificationResult(fit, margin, advice)
 
 
-def recorded(flight: ExcitationFlight, dt: float) -> dict[str, NDArray[Any]]:
+def recorded(d: PassData, dt: float) -> dict[str, NDArray[Any]]:
     """The arrays of ``RUN/identification.npz`` (docs/formats.md), which the fit uses as
     they are: a missing sample is 0 there, and not valid."""
-    d = flight.data
     return {
         "dt": np.array(dt),
         "u_hat": np.nan_to_num(d.u_hat),
@@ -143,5 +126,5 @@ def recorded(flight: ExcitationFlight, dt: float) -> dict[str, NDArray[Any]]:
 
 
 def save(run_dir: Path, flight: ExcitationFlight, dt: float) -> Path:
-    arrays = recorded(flight, dt)
+    arrays = recorded(flight.data, dt)
     return atomic_write(run_dir / IDENTIFICATION_FILE, npz_bytes(arrays), overwrite=True)

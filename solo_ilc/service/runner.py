@@ -410,9 +410,9 @@ class Run:
         axes = learn_axes("arducopter", cfg, self.mission)
         try:
             result = identification.check(
-                flight, dt, IlsmcGains(c.c, c.mu, c.lam), lead=c.learning_lead,
-                qfilter_hz=c.qfilter_hz, learn_axes=(axes[0], axes[1], axes[2]),
-                rates=rates_for("arducopter", cfg),
+                identification.recorded(flight.data, dt), dt, IlsmcGains(c.c, c.mu, c.lam),
+                lead=c.learning_lead, qfilter_hz=c.qfilter_hz,
+                learn_axes=(axes[0], axes[1], axes[2]), rates=rates_for("arducopter", cfg),
             )  # fmt: skip
         except IdentificationError as exc:
             raise PreflightError(f"the attitude loop could not be identified: {exc}") from exc

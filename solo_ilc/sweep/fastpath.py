@@ -254,15 +254,10 @@ class FastPath:
             raise FastPathError(f"identification: {stopped}")
         c = controller_for("arducopter", cfg)
         axes = learn_axes("arducopter", cfg, self.mission)
-        arrays = {
-            "u_hat": np.nan_to_num(data.u_hat),
-            "x1": np.nan_to_num(data.x1),
-            "x2": np.nan_to_num(data.x2),
-            "valid": data.valid,
-        }
-        result = identification.check_recorded(
-            arrays, self.dt, IlsmcGains(c.c, c.mu, c.lam), lead=c.learning_lead,
-            qfilter_hz=c.qfilter_hz, learn_axes=axes, rates=rates_for("arducopter", cfg),
+        result = identification.check(
+            identification.recorded(data, self.dt), self.dt, IlsmcGains(c.c, c.mu, c.lam),
+            lead=c.learning_lead, qfilter_hz=c.qfilter_hz, learn_axes=axes,
+            rates=rates_for("arducopter", cfg),
         )  # fmt: skip
         return result.fit.second_order, result.margin
 
