@@ -102,7 +102,7 @@ def _sort_key(runs: list[RunVerdict], key: str) -> Any:
 
 
 def _heat(path: Path, title: str, xs: list[Any], ys: list[Any], grid: Any, x: str, y: str | None,
-          *, log: bool = False, marks: Any = None) -> None:  # fmt: skip
+          *, log: bool = False, marks: Any = None, boundary: Any = None) -> None:  # fmt: skip
     import matplotlib  # noqa: PLC0415
 
     matplotlib.use("Agg")
@@ -112,7 +112,11 @@ def _heat(path: Path, title: str, xs: list[Any], ys: list[Any], grid: Any, x: st
     fig, ax = plt.subplots(figsize=(1.2 + 0.9 * len(xs), 1.6 + 0.6 * len(ys)))
     finite = grid[np.isfinite(grid)]
     norm = LogNorm() if log and finite.size and finite.min() > 0 else None
-    im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis", norm=norm)
+    lo, hi = (None, None) if boundary is None else (0.0, 1.0)  # a fraction contracted
+    im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis", norm=norm, vmin=lo, vmax=hi)
+    if boundary is not None and np.nanmin(boundary) < 0.5 < np.nanmax(boundary):
+        # where the margin check's verdict changes: its predicted boundary
+        ax.contour(boundary, levels=[0.5], colors="red", linewidths=2)
     fig.colorbar(im, ax=ax)
     ax.set_xticks(range(len(xs)), [f"{v:g}" if isinstance(v, float) else str(v) for v in xs])
     ax.set_yticks(range(len(ys)), [f"{v:g}" if isinstance(v, float) else str(v) for v in ys])
@@ -120,14 +124,17 @@ def _heat(path: Path, title: str, xs: list[Any], ys: list[Any], grid: Any, x: st
     ax.set_ylabel(y or "")
     for (i, j), text in np.ndenumerate(marks if marks is not None else np.full(grid.shape, "")):
         if text:
-            ax.text(j, i, text, ha="center", va="center", color="white", fontsize=8)
+            ax.text(j, i, text, ha="center", va="center", color="black", fontsize=8,
+                    backgroundcolor="white")  # fmt: skip
     ax.set_title(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def _boundary_marks(runs: list[RunVerdict], x: str, y: str | None) -> tuple[Any, Any, Any, Any]:
+def _boundary_marks(
+    runs: list[RunVerdict], x: str, y: str | None
+) -> tuple[Any, Any, Any, Any, Any]:
     xs, ys, contracted = _grid(runs, x, y, lambda r: 1.0 if r.contracted else 0.0)
     _, _, predicted = _grid(
         runs, x, y, lambda r: math.nan if r.margin_ok is None else float(r.margin_ok)
@@ -138,7 +145,7 @@ def _boundary_marks(runs: list[RunVerdict], x: str, y: str | None) -> tuple[Any,
         marks[i, j] = ("C" if c == 1 else "D" if c == 0 else "?") + (
             "" if math.isnan(p) else ("/ok" if p == 1 else "/no" if p == 0 else "/mixed")
         )
-    return xs, ys, contracted, marks
+    return xs, ys, contracted, marks, predicted
 
 
 def write_report(out: Path, *, x: str | None = None, y: str | None = None) -> SweepReport:
@@ -164,9 +171,9 @@ def write_report(out: Path, *, x: str | None = None, y: str | None = None) -> Sw
         xs, ys, g = _grid(runs, x, y, lambda r, f=f: _passes_to(r.itae, f) if r.itae else math.nan)
         _heat(out / f"passes-{f}x.png", f"passes to {f}x below pass 0", xs, ys, g, x, y)
         figs.append(f"passes-{f}x.png")
-    xs, ys, c, marks = _boundary_marks(runs, x, y)
-    _heat(out / "boundary.png", "contracted (C) or not (D) / margin check ok or no",
-          xs, ys, c, x, y, marks=marks)  # fmt: skip
+    xs, ys, c, marks, predicted = _boundary_marks(runs, x, y)
+    _heat(out / "boundary.png", "contracted: C yes, D no / margin check: ok, no (red line)",
+          xs, ys, c, x, y, marks=marks, boundary=predicted)  # fmt: skip
     figs.append("boundary.png")
     checked = sum(r.margin_ok is not None for r in runs)
     summary = (
