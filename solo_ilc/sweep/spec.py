@@ -142,14 +142,17 @@ class SweepFile:
 
 @dataclass(frozen=True)
 class Point:
-    """One run: a setting of every axis, and a seed."""
+    """One run: a setting of every axis, and a seed; ``context`` is the digest of what
+    every point shares (base, passes, record), so a result flown under another base is
+    not taken for this point's when a sweep directory is resumed."""
 
     settings: tuple[tuple[str, Value], ...]
     seed: int
+    context: str = ""
 
     @property
     def id(self) -> str:
-        text = json.dumps([list(self.settings), self.seed], sort_keys=True)
+        text = json.dumps([list(self.settings), self.seed, self.context], sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -167,10 +170,13 @@ class Sweep:
     def points(self) -> list[Point]:
         values = [a.points() for a in self.spec.axes]
         keys = [a.key for a in self.spec.axes]
+        sf = self.spec
+        shared = json.dumps([to_mapping(sf.base), sf.passes, list(sf.record)], sort_keys=True)
+        context = hashlib.sha256(shared.encode()).hexdigest()[:16]
         out = []
         for combo in itertools.product(*values):
-            for seed in self.spec.seeds:
-                out.append(Point(tuple(zip(keys, combo, strict=True)), seed))
+            for seed in sf.seeds:
+                out.append(Point(tuple(zip(keys, combo, strict=True)), seed, context))
         return out
 
     def setup(self, point: Point) -> tuple[SoloConfig, Scenario, dict[str, float]]:

@@ -31,7 +31,7 @@ def test_rows_per_run_and_pass_match_the_fast_path_run(paper_sweep: Path, tmp_pa
         assert all(r[f"{key}_roll"] > 0 for r in rows), key
     # the same point flown directly: the same numbers
     sweep = load_sweep(paper_sweep)
-    point = Point(((LAM, 0.9),), 0)
+    point = next(p for p in sweep.points() if dict(p.settings)[LAM] == 0.9)
     cfg, scen, params = sweep.setup(point)
     run = fly_fast(FastSetup(cfg, scen, sweep.mission(cfg), "paper", params=params), 3)
     got = sorted((r for r in rows if r[LAM] == 0.9), key=lambda r: r["pass"])
@@ -65,6 +65,10 @@ def test_a_finished_point_is_skipped_and_a_killed_sweep_loses_only_running_point
     again = run_sweep(sweep, out, workers=1, progress=False)
     assert (again.skipped, again.done) == (2, 0)
     assert pq.read_table(out / "results.parquet").num_rows == 6
+    # another base (here: fewer passes) is other points, not these results
+    paper_sweep.write_text(paper_sweep.read_text().replace("passes: 3", "passes: 2"))
+    other = run_sweep(load_sweep(paper_sweep), out, workers=1, progress=False)
+    assert (other.skipped, other.done) == (0, 2)
 
 
 def test_a_failing_task_is_retried_then_reported_never_dropped(
