@@ -22,6 +22,7 @@ import time
 import traceback
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO, TypeVar
@@ -228,20 +229,38 @@ def _pool(
     on_done: Callable[[Point, Result | None, str | None], None],
     workers: int,
 ) -> None:
+    """``todo`` on a process pool. A worker that dies (killed, out of memory) breaks the
+    whole pool: the points without a result then run on a new pool, ``retries`` times at
+    most, and are reported as failed after that."""
     # spawn, not fork: a worker starts from a clean interpreter on every platform (the cost,
-    # about a second per worker, is paid once per sweep)
+    # about a second per worker, is paid once per pool)
     ctx = multiprocessing.get_context("spawn")
     file = str(sweep.file)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    finished: set[str] = set()
 
-        def submit(p: Point) -> Future[Result]:
-            return pool.submit(run_point, file, p)
+    def done(point: Point, result: Result | None, error: str | None) -> None:
+        finished.add(point.id)
+        on_done(point, result, error)
 
-        def ready(fs: list[Future[Result]]) -> list[Future[Result]]:
-            return list(wait(fs, return_when=FIRST_COMPLETED)[0])
+    left, why = todo, ""
+    for _ in range(sweep.spec.retries + 1):
+        try:
+            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
 
-        schedule(todo, sweep.spec.retries, on_done, submit=submit, ready=ready,
-                 result=lambda f: f.result())  # fmt: skip
+                def submit(p: Point) -> Future[Result]:
+                    return pool.submit(run_point, file, p)
+
+                def ready(fs: list[Future[Result]]) -> list[Future[Result]]:
+                    return list(wait(fs, return_when=FIRST_COMPLETED)[0])
+
+                schedule(left, sweep.spec.retries, done, submit=submit, ready=ready,
+                         result=lambda f: f.result(), fatal=(BrokenProcessPool,))  # fmt: skip
+            return
+        except BrokenProcessPool as exc:
+            why = f"a worker process died ({exc})"
+            left = [p for p in left if p.id not in finished]
+    for p in left:
+        on_done(p, None, why)
 
 
 def schedule(
@@ -252,9 +271,11 @@ def schedule(
     submit: Callable[[Point], H],
     ready: Callable[[list[H]], list[H]],
     result: Callable[[H], Result],
+    fatal: tuple[type[Exception], ...] = (),
 ) -> None:
     """Every point as a task (``submit``), each failure submitted again up to ``retries``
-    times and then reported; ``ready`` waits for at least one of the running tasks."""
+    times and then reported; ``ready`` waits for at least one of the running tasks. An
+    exception of a ``fatal`` type is the executor's, not the task's: it is raised."""
     running: dict[H, tuple[Point, int]] = {submit(p): (p, 0) for p in todo}
     while running:
         for task in ready(list(running)):
@@ -262,6 +283,8 @@ def schedule(
             try:
                 res = result(task)
             except Exception as exc:
+                if isinstance(exc, fatal):
+                    raise
                 if attempt < retries:
                     running[submit(point)] = (point, attempt + 1)
                 else:

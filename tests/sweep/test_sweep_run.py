@@ -3,6 +3,11 @@
 from __future__ import annotations
 
 import json
+import multiprocessing
+import os
+import signal
+import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -156,3 +161,31 @@ def test_the_report_counts_false_accepts_and_refusals(
         assert (out / png).stat().st_size > 1000
     assert main(["sweep", "report", str(out)]) == 0
     assert "BUG: the margin check accepted 1 setting(s)" in capsys.readouterr().err
+
+
+def test_a_killed_worker_process_costs_only_its_points_a_rerun(
+    paper_sweep: Path, tmp_path: Path
+) -> None:
+    """SIGKILL one pool worker mid-sweep: the pool breaks, the points without a result run
+    again on a new pool, and every point ends with its result."""
+    sweep = load_sweep(paper_sweep)
+    killed: list[int] = []
+
+    def kill_a_worker() -> None:
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and not killed:
+            workers = multiprocessing.active_children()
+            if len(workers) >= 2:
+                time.sleep(1.0)  # started, importing or flying
+                os.kill(workers[0].pid or 0, signal.SIGKILL)
+                killed.append(workers[0].pid or 0)
+            time.sleep(0.05)
+
+    t = threading.Thread(target=kill_a_worker)
+    t.start()
+    s = run_sweep(sweep, tmp_path / "out", workers=2, progress=False)
+    t.join()
+    assert killed, "no worker to kill"
+    assert (s.done, s.failed) == (2, [])
+    rows = pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()
+    assert len(rows) == 6 and all(r["outcome"] == "completed" for r in rows)
