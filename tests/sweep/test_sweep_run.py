@@ -106,18 +106,6 @@ def test_a_failing_task_is_retried_then_reported_never_dropped(
     assert not list((out / "points").glob("*.error.json"))
 
 
-def test_the_process_pool_gives_the_inline_results(paper_sweep: Path, tmp_path: Path) -> None:
-    sweep = load_sweep(paper_sweep)
-    run_sweep(sweep, tmp_path / "a", workers=1, progress=False)
-    run_sweep(sweep, tmp_path / "b", workers=2, progress=False)
-
-    def table(d: Path) -> list[tuple[Any, ...]]:
-        rows = pq.read_table(d / "results.parquet").to_pylist()
-        return sorted((r[LAM], r["pass"], r["itae_roll"], r["chattering_yaw"]) for r in rows)
-
-    assert table(tmp_path / "a") == table(tmp_path / "b")
-
-
 def _result(lam: float, mu: float, margin_ok: bool | None, itae: list[float]) -> dict[str, Any]:
     point = Point((("config.arducopter.lambda", lam), ("config.arducopter.mu", mu)), 0)
     outcome = ["completed"] * len(itae)
@@ -167,7 +155,7 @@ def test_a_killed_worker_process_costs_only_its_points_a_rerun(
     paper_sweep: Path, tmp_path: Path
 ) -> None:
     """SIGKILL one pool worker mid-sweep: the pool breaks, the points without a result run
-    again on a new pool, and every point ends with its result."""
+    again on a new pool, and every point ends with its result, the inline run's."""
     sweep = load_sweep(paper_sweep)
     killed: list[int] = []
 
@@ -187,5 +175,12 @@ def test_a_killed_worker_process_costs_only_its_points_a_rerun(
     t.join()
     assert killed, "no worker to kill"
     assert (s.done, s.failed) == (2, [])
-    rows = pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()
-    assert len(rows) == 6 and all(r["outcome"] == "completed" for r in rows)
+    run_sweep(sweep, tmp_path / "inline", workers=1, progress=False)
+
+    def table(d: Path) -> list[tuple[Any, ...]]:
+        rows = pq.read_table(d / "results.parquet").to_pylist()
+        assert all(r["outcome"] == "completed" for r in rows)
+        return sorted((r[LAM], r["pass"], r["itae_roll"], r["chattering_yaw"]) for r in rows)
+
+    assert len(table(tmp_path / "out")) == 6
+    assert table(tmp_path / "out") == table(tmp_path / "inline")
