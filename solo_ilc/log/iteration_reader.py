@@ -330,7 +330,9 @@ class _Walk:
             try:
                 name = Opcode(opcode).name
             except ValueError:
-                name = f"opcode {opcode}"
+                # no MCAP record starts with this byte: damage (an overwritten block), not a
+                # file that ends early, however long the length after it claims to be
+                return ""
             return (
                 f"truncated: the {name} record at byte {pos} needs {HEADER_LEN + length} bytes, "
                 f"the file has {self.size - pos} left"
