@@ -177,6 +177,12 @@ class IterationLog:
         return int(self.meta(names.META_PASS)["iteration"])
 
     @property
+    def baseline(self) -> bool:
+        """The reference flown straight as the target (``fly --baseline-pass``), not a pass
+        of the learning chain; a log from before baselines is a pass."""
+        return bool(self.meta(names.META_PASS).get("baseline", False))
+
+    @property
     def outcome(self) -> dict[str, Any] | None:
         """{"outcome": "completed"|"aborted", "reason", ...}; None if the file was cut
         before the writer could say (treat as aborted)."""

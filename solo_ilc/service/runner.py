@@ -32,7 +32,7 @@ import numpy as np
 from solo_ilc.config import DEFAULT_CONFIG, SoloConfig, load_config
 from solo_ilc.configio import ConfigError, to_mapping
 from solo_ilc.control.identification import IdentificationError
-from solo_ilc.control.ilsmc import IlsmcGains
+from solo_ilc.control.ilsmc import IlsmcGains, ReferenceLaw
 from solo_ilc.control.inner_model import InnerLoopModel
 from solo_ilc.control.iteration import IlsmcLearner
 from solo_ilc.control.path_learning import PathRefusedError, attitude_lag
@@ -109,6 +109,7 @@ class FlyOptions:
     target_sysid: int | None = None
     learn_aborted: bool | None = None  # None: fly.learn_aborted
     frozen: bool = False  # fly the latest feedforward as it is, learn nothing
+    baseline_pass: bool = False  # first fly the reference straight as the target (baseline)
     lam: float | None = None  # None: controller.lambda
     heartbeat_timeout_s: float = 30.0
     # The vehicle is a lockstep simulator (default: when the bundled one is started so):
@@ -189,7 +190,7 @@ def _open_run_dir(
     rdir.mkdir(parents=True, exist_ok=True)
     stored = run_dir.load_manifest(rdir)
     if stored is None:
-        leftovers = sorted(p.name for p in rdir.glob("iter-*.mcap")) + sorted(
+        leftovers = sorted(p.name for p in rdir.glob("*.mcap")) + sorted(
             p.name for p in rdir.glob("feedforward-*.npz")
         )
         if leftovers:
@@ -297,6 +298,7 @@ class Run:
                     self.report.stopped = "interrupted by the operator (Ctrl-C)"
                     self.report.exit_code = 130
                     await self._hand_over()
+                self._against_baseline()
                 self._plot()
         finally:
             if self.o.handle_sigint:
@@ -345,6 +347,8 @@ class Run:
             if self.path is not None:
                 self.path.restore(ff.meta, self.mission.dt)
             self.console.say(header(self.mission.position is not None))
+            if self.o.baseline_pass:
+                await self._baseline_pass(ff)
             await self._passes(ff)
         finally:  # whatever ended the run, an armed vehicle is handed to its safe mode
             await self._hand_over()
@@ -514,6 +518,36 @@ class Run:
             )
         self.report.stopped = f"{self.o.iterations} pass(es) flown"
 
+    async def _baseline_pass(self, ff: Feedforward) -> None:
+        """The reference flown straight as ArduCopter's target before the passes: what the
+        vehicle does alone, the row every learned pass is compared with. Its safety is a
+        pass's; it ends the run as an aborted pass would, and a link loss (the run goes on
+        to the passes once the link is back) leaves the run without a baseline."""
+        report, end, _, stop = await self._fly_pass(ff.iteration, 0, ff, baseline=True)
+        self.report.baseline = report
+        self._show(report)
+        if stop is not None:
+            raise stop
+        if end.outcome != "completed" and end.kind not in _RECOVERABLE:
+            code = 130 if end.kind == "interrupted" else 1
+            raise RunStoppedError(f"the baseline pass aborted: {end.reason}", code)
+
+    def _against_baseline(self) -> None:
+        """The learned last pass's total ITAE against the baseline's, once the run is over."""
+        base = self.report.baseline
+        done = [p for p in self.report.passes if p.outcome == "completed" and p.itae]
+        if base is None or base.itae is None or base.outcome != "completed" or not done:
+            return
+        last = done[-1]
+        assert last.itae is not None
+        b, t = sum(base.itae.values()), sum(last.itae.values())
+        ratio = b / t if t > 0 else math.inf
+        self.report.against_baseline = {"pass": last.iteration, "ratio": ratio}
+        self.console.say(
+            f"against the baseline (ArduCopter alone): pass {last.iteration}'s ITAE {t:.4g} "
+            f"deg s^2, the baseline's {b:.4g}: {ratio:.3g}x lower"
+        )
+
     def _verdict(self, r: PassReport) -> RunStoppedError | None:
         """After a completed pass: stop learning when the TPI is met (Remark 2), or when
         learning makes things worse (the total ITAE beyond ``fly.divergence_ratio`` times
@@ -548,17 +582,18 @@ class Run:
         return None
 
     async def _fly_pass(
-        self, j: int, attempt: int, ff: Feedforward
+        self, j: int, attempt: int, ff: Feedforward, *, baseline: bool = False
     ) -> tuple[PassReport, PassEnd, PassData, RunStoppedError | None]:
         """Reset, fly, make safe, log; the report, how it ended, what flew, and why the run
-        cannot go on (None: it can)."""
+        cannot go on (None: it can). ``baseline``: fly the reference itself as the target
+        (``ReferenceLaw``) instead of the learner's law, into ``baseline.mcap``."""
         v, cfg, learner = self.v, self.cfg, self.learner
         assert self.recorder is not None and self.facts is not None
         mission = self._pass_mission(ff)
         learner.reference = mission.reference
         learner.u_ilc = np.array(ff.u_ilc)
         learner.iteration = j
-        path = log_path(self.rdir, j)
+        path = log_path(self.rdir, j, baseline=baseline)
         vehicle_map = {
             **self.facts.as_mapping(),
             "inner_loop": self.report.inner_loop,
@@ -573,6 +608,7 @@ class Run:
             feedforward=ff,
             config=to_mapping(cfg),
             vehicle=vehicle_map,
+            baseline=baseline,
         )
         writer = IterationLogWriter(
             path, header_, max(0.0, v.link_time()), flush_interval=cfg.fly.flush_interval_s
@@ -596,10 +632,15 @@ class Run:
                 )  # fmt: skip
                 if self.pass_mode != GUIDED:
                     await v.set_mode(self.pass_mode)
-                law: PassLaw = learner.law()
-                if self.hooks.wrap_law is not None:
-                    law = self.hooks.wrap_law(j, law)
-                bar = ProgressBar(sys.stderr, f"pass {j:>3}", enabled=self.console.progress)
+                law: PassLaw
+                if baseline:
+                    law = ReferenceLaw(mission.reference, learner.gains.c, learner.lean_limit)
+                else:
+                    law = learner.law()
+                    if self.hooks.wrap_law is not None:
+                        law = self.hooks.wrap_law(j, law)
+                label = "base" if baseline else f"pass {j:>3}"
+                bar = ProgressBar(sys.stderr, label, enabled=self.console.progress)
                 hook = self.hooks.on_sample
                 flight = PassFlight(
                     v, law, mission, j, self._thrust(mission), writer, mode=self.pass_mode,
@@ -608,7 +649,8 @@ class Run:
                     max_path_error_m=cfg.safety.max_path_error_m,
                     min_altitude_m=cfg.safety.min_altitude_m,
                 )  # fmt: skip
-                writer.event("pass_start", f"pass {j} (attempt {attempt})", self._now())
+                what = "the baseline pass" if baseline else f"pass {j}"
+                writer.event("pass_start", f"{what} (attempt {attempt})", self._now())
                 try:
                     end = await self._stream(flight)
                 finally:
@@ -623,13 +665,14 @@ class Run:
         if flight is not None:
             errors = flight.watch.errors(None if end.outcome == "completed" else end.k)
             report.path = None if errors is None else errors.as_mapping()
-        if data is not None and end.outcome == "completed":
+        if data is not None and end.outcome == "completed" and not baseline:
             errs = pass_errors_deg(mission, data)
             if self.first_errors is None:
                 self.first_errors = (j, errs)
             self.last_errors = (j, errs)
         if decision is None and self.recorder.error is not None:
-            decision = RunStoppedError(f"pass {j}: the log is incomplete ({self.recorder.error})")
+            what = "the baseline pass" if baseline else f"pass {j}"
+            decision = RunStoppedError(f"{what}: the log is incomplete ({self.recorder.error})")
         return report, end, data or PassData.empty(self.mission.n), decision
 
     def _pass_mission(self, ff: Feedforward) -> MissionReference:
@@ -751,10 +794,13 @@ class Run:
 
     def _show(self, r: PassReport) -> None:
         nan3 = dict.fromkeys(("roll", "pitch", "yaw"), math.nan)
+        base = self.report.baseline is r
         tr = TableRow(
-            r.iteration, r.outcome, r.itae or nan3, r.rms or nan3, r.max_abs or nan3, r.path
-        )
-        self.rows.append(tr)
+            r.iteration, r.outcome, r.itae or nan3, r.rms or nan3, r.max_abs or nan3, r.path,
+            label="base" if base else None,
+        )  # fmt: skip
+        if not base:  # the plot and the first/this ratio are the learning passes'
+            self.rows.append(tr)
         first = next((x for x in self.rows if x.outcome == "completed"), None)
         self.console.say(row(tr, first, self.mission.position is not None))
         if r.outcome != "completed":
