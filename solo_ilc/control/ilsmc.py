@@ -183,15 +183,22 @@ class IlsmcLaw:
     def n(self) -> int:
         return self.reference.n
 
-    def step(self, k: int, x1: Vec3, x2: Vec3) -> LawSample:
-        """The target for sample k from the measured angles x1 and rates x2."""
+    def step(self, k: int, x1: Vec3, x2: Vec3, ahead: int = 0) -> LawSample:
+        """The target for sample k from the measured angles x1 and rates x2. ``ahead``:
+        the target will reach the vehicle that many samples late (a late link, measured):
+        it is the one for sample k + ahead, from the state predicted there (x1 + ahead dt
+        x2), so that the reference and u_ilc(i) meet the vehicle at sample i."""
         if not 0 <= k < self.n:
             raise IndexError(f"sample {k} outside the pass (0 .. {self.n - 1})")
         for v in (*x1, *x2):
             if not math.isfinite(v):
                 raise NonFiniteInputError(f"non-finite state at sample {k}: x1={x1}, x2={x2}")
         c, mu = self.gains.c, self.gains.mu
-        x1d, x2d, ad, uilc = self._x1d[k], self._x2d[k], self._ad[k], self._uilc[k]
+        i = min(k + ahead, self.n - 1)
+        if i != k:
+            h = (i - k) * self.reference.dt
+            x1 = (x1[0] + h * x2[0], x1[1] + h * x2[1], x1[2] + h * x2[2])
+        x1d, x2d, ad, uilc = self._x1d[i], self._x2d[i], self._ad[i], self._uilc[i]
         af = self.model.free_accel(x2, self.memory)
         g = self._g
         lim = self.lean_limit
@@ -262,7 +269,8 @@ class ReferenceLaw:
         self._x1d: list[list[float]] = reference.x1d.tolist()
         self._x2d: list[list[float]] = reference.x2d.tolist()
 
-    def step(self, k: int, x1: Vec3, x2: Vec3) -> LawSample:
+    def step(self, k: int, x1: Vec3, x2: Vec3, ahead: int = 0) -> LawSample:
+        """``ahead`` is ignored: the vehicle alone gets the reference when it gets it."""
         if not 0 <= k < self.reference.n:
             raise IndexError(f"sample {k} outside the pass (0 .. {self.reference.n - 1})")
         for v in (*x1, *x2):

@@ -46,7 +46,7 @@ from solo_ilc.link.events import (
     OperationFinished,
     TimerFired,
 )
-from solo_ilc.link.params import ATTITUDE_LOOP_PARAMS, SIM_PARAMS
+from solo_ilc.link.params import ATTITUDE_LOOP_PARAMS, LOOP_MODEL_PARAMS, SIM_PARAMS
 from solo_ilc.link.session import LinkSession
 from solo_ilc.link.signing import SigningSetup, load_key_file
 from solo_ilc.link.streams import RateReport, RateRequest, message_id
@@ -370,7 +370,7 @@ class Vehicle:
 
         ``lean_limit`` (rad) can only tighten ANGLE_MAX.
         """
-        optional = SIM_PARAMS if include_sim else ()
+        optional = LOOP_MODEL_PARAMS + (SIM_PARAMS if include_sim else ())
         params = await self.read_params(ATTITUDE_LOOP_PARAMS, optional)
         self.session.set_target_limits(TargetLimits.from_params(params, lean_limit=lean_limit))
         return params
@@ -477,6 +477,15 @@ class Vehicle:
         frame = self.session.attitude_target(
             time_boot_ms, roll, pitch, yaw, thrust, time.monotonic()
         )
+        self._flush()
+        return frame
+
+    def send_applied_probe(self, time_boot_ms: int) -> Frame:
+        """TIMESYNC keyed to a sample (ts1 = its time_boot_ms in ns), sent right after its
+        target: on an in-order link the vehicle's answer (tc1, its clock when the request
+        came) is when that target reached it (``applied_delay_ms``)."""
+        self._check_open()
+        frame = self.session.timesync(time_boot_ms * 1_000_000, time.monotonic())
         self._flush()
         return frame
 

@@ -247,8 +247,10 @@ class IterationLogWriter:
         thrust: float,
         now: float,
         climb_rate: float | None = None,
+        ahead: int = 0,
     ) -> None:
-        """The controller's state at sample ``law.k``: what it measured and what it sent."""
+        """The controller's state at sample ``law.k``: what it measured and what it sent
+        (``ahead``: the target was sample k + ahead's, ``IlsmcLaw.step``)."""
         k = law.k
         rec = {
             "k": k,
@@ -269,6 +271,7 @@ class IterationLogWriter:
             "saturated": law.saturated,
             "thrust": thrust,
             "climb_rate": self._climb[k] if climb_rate is None else climb_rate,
+            "ahead": ahead,
         }
         self._write(self._sample_ch, dumps(rec), now)
         self._samples += 1

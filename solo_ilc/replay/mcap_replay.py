@@ -255,7 +255,7 @@ def replay_mcap(paths: Sequence[str | Path], *, partial: bool = False) -> Replay
             )
         chain.append({"log": str(log.path), "iteration": log.iteration, "max_abs_diff": diff})
         learner.u_ilc = u
-        u, S = learner.next_feedforward(trace.x1, trace.x2, trace.valid)
+        u, S = learner.next_feedforward(trace.x1, trace.x2, trace.valid, log.learning_delay())
         if path is not None:
             try:
                 corr = path.next(log)

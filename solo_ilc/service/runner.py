@@ -69,6 +69,7 @@ from solo_ilc.service.inner_loop import (
     learn_axes,
     make_learner,
     rates_for,
+    still_axes,
 )
 from solo_ilc.service.learning_step import (
     first_pass_itae,
@@ -182,6 +183,24 @@ async def fly(options: FlyOptions, console: Console, hooks: RunHooks | None = No
     stored = _open_run_dir(rdir, mission0, cfg)
     run = Run(options, cfg, console, hooks or RunHooks(), rdir, mission0, stored)
     return await run.main()
+
+
+def _identify_help(
+    exc: IdentificationError, own: identification.VehicleLoop, still: tuple[bool, ...]
+) -> str:
+    """What would let an axis the run needs identify (or be modelled)."""
+    axis = str(exc).split(":", 1)[0]
+    if axis not in AXES:
+        return "fly the excitation in calmer air, over a better link"
+    key = "excitation_yaw_deg" if axis == "yaw" else "excitation_lean_deg"
+    more = f"raise arducopter.{key} or excitation_s, fly it in calmer air or over a better link"
+    if still[AXES.index(axis)]:
+        return (
+            f"the mission holds {axis}, but the vehicle's parameters give no model of it to "
+            f"fall back on ({own.why_not or 'the cascade they describe cannot be fitted'}): "
+            f"{more}"
+        )
+    return f"the mission moves {axis}, so it must be identified: {more}"
 
 
 def _open_run_dir(
@@ -395,9 +414,17 @@ class Run:
         assert self.start is not None
         await self._reset_to_start()
         start_att = (0.0, 0.0, self.start.yaw)
-        targets = identification.excitation_targets(cfg, start_att)
+        assert self.facts is not None
+        own = identification.vehicle_loop(self.facts.params, cfg)
+        step = own.max_step(dt)
+        targets = identification.excitation_targets(cfg, start_att, step)
         flight = identification.ExcitationFlight(v, targets, mode=self.pass_mode, dt=dt)
-        self.console.say(f"identifying the attitude loop: {targets.shape[0] * dt:g} s multisine")
+        caps = "/".join(f"{math.degrees(s) / dt:.3g}" for s in step)
+        whose = own.params.names if own.params is not None else f"a Solo's ({own.why_not})"
+        self.console.say(
+            f"identifying the attitude loop: {targets.shape[0] * dt:g} s multisine, target "
+            f"rate capped at {caps} deg/s roll/pitch/yaw from {whose}"
+        )
         end = await self._stream(flight)
         await self._after(end, None)
         if end.outcome != "completed":
@@ -405,15 +432,23 @@ class Run:
         identification.save(self.rdir, flight, dt)
         c = controller_for("arducopter", cfg)
         axes = learn_axes("arducopter", cfg, self.mission)
+        # the mission's still axes need not identify: they fall back on the vehicle's own
+        still = still_axes(self.mission.reference.x1d)
         try:
             result = identification.check(
                 flight, dt, IlsmcGains(c.c, c.mu, c.lam), lead=c.learning_lead,
                 qfilter_hz=c.qfilter_hz, learn_axes=(axes[0], axes[1], axes[2]),
                 rates=rates_for("arducopter", cfg),
+                required=(not still[0], not still[1], not still[2]),
+                fallback=own.model(cfg) if any(still) else None,
             )  # fmt: skip
         except IdentificationError as exc:
-            raise PreflightError(f"the attitude loop could not be identified: {exc}") from exc
+            help_ = _identify_help(exc, own, still)
+            raise PreflightError(
+                f"the attitude loop could not be identified: {exc}; {help_}"
+            ) from exc
         self.report.identification = result.summary()
+        self._say_unidentified(result.fit.axes, axes)
         m = result.fit.second_order
         self.console.say(
             "identified: wn " + ", ".join(f"{w:.2f}" for w in m.wn) + " rad/s, zeta "
@@ -424,6 +459,22 @@ class Run:
                 f"refusing to learn with these gains: {result.margin.message}; {result.advice}"
             )
         return m
+
+    def _say_unidentified(self, fits: Any, axes: tuple[bool, ...]) -> None:
+        """Which held axis was not identified, what models it, and whether it learns."""
+        gently = self.cfg.arducopter.learn_axes == "filtered"
+        for i, a in enumerate(fits):
+            if not a.not_identified:
+                continue
+            how = "frozen (arducopter.learn_axes: moving)"
+            if axes[i]:
+                how = f"learning gently (still_lambda {self.cfg.arducopter.still_lambda:g})"
+                how = how if gently else "learning like the others (arducopter.learn_axes: all)"
+            self.console.say(
+                f"{a.axis}: not identified ({a.not_identified}); the mission holds it: its "
+                f"model is the vehicle's parameters' (wn {a.wn:.2f} rad/s, zeta "
+                f"{a.zeta:.2f}), {how}"
+            )
 
     def _open_store(self, model: InnerLoopModel, digest: str) -> Feedforward:
         assert self.choice is not None
@@ -648,6 +699,7 @@ class Run:
                     hook=None if hook is None else (lambda k, s: hook(j, k, s)),
                     max_path_error_m=cfg.safety.max_path_error_m,
                     min_altitude_m=cfg.safety.min_altitude_m,
+                    predict=self.report.inner_loop == "arducopter" and cfg.arducopter.predict_delay,
                 )  # fmt: skip
                 what = "the baseline pass" if baseline else f"pass {j}"
                 writer.event("pass_start", f"{what} (attempt {attempt})", self._now())
@@ -713,6 +765,7 @@ class Run:
         v = self.v
         v.drain_attitude()
         v.add_listener(flight.on_event)
+        v.add_frame_tap(flight.on_frame)
         v.set_attitude_callback(flight.on_sample)
         self.phase = flight
         try:
@@ -720,6 +773,7 @@ class Run:
         finally:
             self.phase = None
             v.set_attitude_callback(None)
+            v.remove_frame_tap(flight.on_frame)
             v.remove_listener(flight.on_event)
         hold_here(self.v)
         return end
