@@ -12,6 +12,7 @@ its numbers and what would hold (``suggest_learning``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -70,8 +71,16 @@ class VehicleLoop:
         the mission holds falls back on when the flight cannot identify it."""
         if self.params is None:
             return None
+        # simulated, not flown: excited at least as the profile's defaults excite a loop,
+        # whatever budget the flight was given (the axis may have failed for want of it)
+        p, d = cfg.arducopter, type(cfg.arducopter)()
+        p = dataclasses.replace(
+            p,
+            excitation_lean_deg=max(p.excitation_lean_deg, d.excitation_lean_deg),
+            excitation_yaw_deg=max(p.excitation_yaw_deg, d.excitation_yaw_deg),
+        )
         try:
-            return identify_from_params(self.params, cfg)
+            return identify_from_params(self.params, dataclasses.replace(cfg, arducopter=p))
         except IdentificationError:
             return None
 
