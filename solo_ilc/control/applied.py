@@ -1,7 +1,7 @@
 """When each target reached the vehicle, and what the vehicle had at each sample.
 
 A late link moves a pass's targets: target k (computed from sample k) reaches the vehicle
-``delay[k]`` samples after sample k (measured per target: ``Vehicle.send_applied_probe``).
+``delay[k]`` samples after sample k (measured per target: ``Vehicle.send_attitude_target``'s probe).
 The update of eq. (60) learns u(k) from S(k + lead); with the target applied
 ``delay[k]`` late, what u(k) did shows in S only from k + delay[k] on, so it learns from
 S(k + lead + delay[k]) (``learning.learning_update``'s ``delay``). The loop fit

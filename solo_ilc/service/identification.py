@@ -115,9 +115,8 @@ class ExcitationFlight(GuardedStream):
     def _answer(self, k: int, s: AttitudeSample) -> None:
         r, p, y = self._targets[k]
         y = math.remainder(y, 2.0 * math.pi)
-        self.v.send_attitude_target(s.time_boot_ms, r, p, y, _HOLD_THRUST)
+        self.v.send_attitude_target(s.time_boot_ms, r, p, y, _HOLD_THRUST, probe=True)
         self._record(k, s, (r, p, y), time.monotonic())
-        self.v.send_applied_probe(s.time_boot_ms)
         if k == self.n - 1:
             self._end("completed", "completed", f"identification of {self.n} samples flown", k)
 

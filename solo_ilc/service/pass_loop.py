@@ -228,7 +228,7 @@ class GuardedStream:
 
     def on_frame(self, frame: Frame) -> None:
         """A frame tap while the stream flies: the vehicle's answers to the TIMESYNC sent
-        after each target (``Vehicle.send_applied_probe``) give ``data.applied_ms``."""
+        with each target (``send_attitude_target(probe=True)``) give ``data.applied_ms``."""
         m = frame.message
         if frame.direction != "rx" or m is None or m.get_type() != "TIMESYNC" or not m.tc1:
             return
@@ -421,9 +421,8 @@ class PassFlight(GuardedStream):
         thrust = self.thrust(k, x1)
         if self.last_k < 0:
             v.send_pass_marker(tb, self.iteration)
-        v.send_attitude_target(tb, u[0], u[1], u[2], thrust)
+        v.send_attitude_target(tb, u[0], u[1], u[2], thrust, probe=True)
         sent = time.monotonic()
-        v.send_applied_probe(tb)
         if k == self.n - 1:
             v.send_pass_marker(tb, -1)
         # -- from here on nothing delays the target: record ------------------------------

@@ -94,6 +94,8 @@ def _scaled_itae(p: dict[str, Any]) -> float:
     """Total ITAE over the samples flown, scaled to the pass's grid: ITAE sums only the
     samples there are, and a lost sample is not an accurate one."""
     grid = int(p["samples"]) + int(p["missing"])
+    if not int(p["samples"]):
+        return float("nan")  # completed with nothing flown: every sample came too late
     return float(sum(p["itae"].values())) * grid / int(p["samples"])
 
 
