@@ -240,13 +240,12 @@ class ArduCopterProfile:
         default=20.0, metadata=spec(ge=10, le=120, doc="its multisine part, s (plus settling)")
     )
     predict_delay: bool = field(
-        default=False,
+        default=True,
         metadata=spec(
             doc="aim each target at the sample it will reach the vehicle at, as the last "
-            "TIMESYNC answer measured it (IlsmcLaw.step's ahead): for a late link (over "
-            "the Solo Wi-Fi profile pass 0's ITAE falls 5x); off by default, as a noisy "
-            "run on a loaded machine diverged with it (not yet understood). The paper's "
-            "loop never predicts"
+            "TIMESYNC answer measured it (IlsmcLaw.step's ahead; 0 over a link that is "
+            "not late): over the Solo Wi-Fi profile pass 0's ITAE falls 5.5x. The "
+            "paper's loop never predicts"
         ),
     )
 

@@ -28,9 +28,7 @@ def _total(p: object) -> float:
 def _fly(tmp_path: Path, name: str, predict: bool, **kw: object) -> RunReport:
     config = tmp_path / f"{name}.yaml"
     text = (REPO / "config" / "solo.yaml").read_text()
-    config.write_text(
-        text.replace("predict_delay: false", f"predict_delay: {str(predict).lower()}")
-    )
+    config.write_text(text.replace("predict_delay: true", f"predict_delay: {str(predict).lower()}"))
     mission = sine_mission(tmp_path, 8.0)
     opts = options(
         tmp_path, mission, scenario="solo-wifi", inner_loop=None, config=config,
