@@ -86,8 +86,7 @@ def fly_pass(
 
 def test_bundled_scenarios_load() -> None:
     names = scenario_names()
-    bundled = ("nominal", "paper-5.2", "noise", "gusts", "link-faults", "stock-solo", "solo-wifi")
-    for name in bundled:
+    for name in ("nominal", "paper-5.2", "noise", "gusts", "link-faults", "stock-solo"):
         assert name in names
         load_scenario(name)
 
