@@ -55,6 +55,10 @@ IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 MAGIC_LEN = 8
 HEADER_LEN = 9  # opcode (1) + length (8)
+# The writer's chunks are at most its 64 MiB chunk size and its attachments a few MB: a
+# record header claiming more than 4 GiB is a damaged one (8 random bytes claim more with
+# probability 1 - 2^-32), however far past the file's end it points.
+MAX_RECORD = 1 << 32
 
 
 class CorruptLogError(ConfigError):
@@ -333,6 +337,8 @@ class _Walk:
                 # no MCAP record starts with this byte: damage (an overwritten block), not a
                 # file that ends early, however long the length after it claims to be
                 return ""
+            if length > MAX_RECORD:
+                return ""  # no record of ours is that long: damage, not a cut
             return (
                 f"truncated: the {name} record at byte {pos} needs {HEADER_LEN + length} bytes, "
                 f"the file has {self.size - pos} left"

@@ -184,3 +184,22 @@ def test_kill_9_mid_pass_leaves_a_file_readable_to_its_last_flush(tmp_path: Path
         json.dumps(log.metadata)  # the metadata read back is plain JSON data
     print(f"samples readable after each kill: {seen}")
     assert max(seen) > 0
+
+
+@pytest.mark.parametrize("kind", ["opcode", "length"])
+def test_a_record_header_overwritten_mid_file_is_damage_not_a_cut(
+    flown: FlownPass, tmp_path: Path, kind: str
+) -> None:
+    """A block written over a record header claims a length far past the file's end; the
+    file did not end early, so it is damage naming the byte, not 'truncated'."""
+    data = bytearray(flown.path.read_bytes())
+    start = next(s for s, _, r, _ in record_map(flown.path) if isinstance(r, Metadata))
+    if kind == "opcode":
+        data[start] = 0x37  # no MCAP record has this opcode
+    data[start + 1 : start + 9] = b"\xfe" * 8  # 1.8e19 bytes
+    p = tmp_path / "overwritten.mcap"
+    p.write_bytes(bytes(data))
+    with pytest.raises(CorruptLogError) as err:
+        read_iteration_log(p)
+    assert str(err.value).startswith(f"{p}: byte {start}: "), str(err.value)
+    assert "truncated" not in str(err.value)
