@@ -338,9 +338,9 @@ class IterationLogWriter:
         *,
         time_boot_ms: int,
         now: float,
-    ) -> None:
+    ) -> float:
         """A position sample of a waypoint pass beside the plan at its time (``k`` on the
-        pass grid, a fraction)."""
+        pass grid, a fraction); returns the horizontal distance between them it logged."""
         if self._path_ch is None:
             raise ValueError(f"{self.path}: the mission has no planned path to log against")
         error = float(np.hypot(planned[0] - position[0], planned[1] - position[1]))
@@ -353,6 +353,7 @@ class IterationLogWriter:
             "error_m": error,
         }
         self._write(self._path_ch, dumps(rec), now)
+        return error
 
     def position(self, ned: Vec3, now: float) -> None:
         """LOCAL_POSITION_NED (m from home): where the vehicle's pose is drawn from now on,

@@ -10,7 +10,6 @@ one guard against a path that learning, a gust or a fault has taken somewhere el
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 import numpy as np
@@ -75,13 +74,12 @@ class PathWatch:
             return
         pos, vel = (s.x, s.y, s.z), (s.vx, s.vy, s.vz)
         plan = self.planned_at(k)
-        self.writer.path_sample(
+        error = self.writer.path_sample(
             k, pos, vel, plan, time_boot_ms=s.time_boot_ms, now=s.time_boot_ms / 1000.0
         )
         self.k.append(k)
         self.position.append(pos)
         self.velocity.append(vel)
-        error = math.hypot(plan[0] - pos[0], plan[1] - pos[1])
         if error > self.max_error_m and 0 <= k <= self.n - 1:
             self.stop(
                 f"{error:.2f} m from the planned path at t {k * self.dt_ms / 1000.0:.2f} s "
