@@ -184,10 +184,13 @@ def param_table(
         ParamSpec("SIM_DT", sim_dt, lo=0.001, hi=0.1, doc="s, the paper loop's sample time"),
         *_sim_pid(*pid),
         ParamSpec("SIM_LOCKSTEP", 1 if lockstep else 0, INT8, 0, 1, read_only=True),
-        # docs/link.md's SIM_LOCKSTEP_WAIT: a param_id holds 16 characters
+        # docs/link.md's SIM_LOCKSTEP_WAIT: a param_id holds 16 characters. 2 s: a busy
+        # laptop (two lockstep runs on two cores, a formation's three simulators on one
+        # service) stalls its service for a few hundred ms now and then; waited 0.25 s,
+        # such a stall let the vehicle fly on without targets and cost a pass
         ParamSpec(
             "SIM_LSTEP_WAIT",
-            0.25,
+            2.0,
             lo=0.0,
             hi=10.0,
             doc="wall s to wait for the answer to a sample",
