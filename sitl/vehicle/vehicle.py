@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl.environment import Disturbance, SensorNoise, Wind
 from sitl.params import ParamStore
-from sitl.scenario import Scenario
+from sitl.scenario import HomeConfig, Scenario
 from sitl.vehicle.airframe import Airframe
 from sitl.vehicle.auto import Auto
 from sitl.vehicle.boot import Boot
@@ -103,6 +103,10 @@ class Vehicle:
         self.noise = SensorNoise(scenario.noise, seed)
         self.disturbance = Disturbance(scenario.disturbance, scenario.gusts, seed, self.airframe.dt)
         self.wind = None if scenario.wind is None else Wind(scenario.wind, seed, self.airframe.dt)
+        # The wind field is one over the ground, anchored where a default vehicle boots: the
+        # members of a formation boot at their own homes and fly through the same field.
+        d = HomeConfig()
+        self._field_shift = Location(d.lat, d.lon, d.alt).ne_to(self.origin)
         self.nav = PositionControl(self._nav_gains(), vc.mass, vc.gravity, self.thrust_max)
         every: list[Mode] = [
             Stabilize(),
@@ -497,7 +501,11 @@ class Vehicle:
             torque = self._ardu.update(
                 None if self.rate_only else self.att_cmd, self.rate_cmd, self.y1, self.y2
             )
-        wind = _ZERO if self.wind is None else self.wind.velocity(af.pos[0], af.pos[1])
+        if self.wind is None:
+            wind = _ZERO
+        else:
+            shift = self._field_shift
+            wind = self.wind.velocity(af.pos[0] + shift[0], af.pos[1] + shift[1])
         af.step(torque, self.disturbance.torque(self.time_us), thrust, wind)
         self.time_us += self.tick_us
         self._landing_checks()
