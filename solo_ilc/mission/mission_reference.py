@@ -161,6 +161,40 @@ class MissionReference:
             run_sha256=self.run_digest,
         )
 
+    def shifted(self, north: float, east: float, up: float, heading: float) -> MissionReference:
+        """This (anchored) mission flown ``north``, ``east``, ``up`` m away with the heading
+        turned by ``heading`` rad: a formation member's slot. The path keeps its shape in
+        NED (a rigid translation, not rotated with the path); roll and pitch are re-derived
+        by flatness for the new heading, as they depend on it. Zeros give this mission."""
+        if self.start.yaw_relative:
+            raise ValueError(f"{self.name}: anchor the heading before shifting the mission")
+        if not all(math.isfinite(x) for x in (north, east, up, heading)):
+            raise ValueError(f"a formation offset must be finite, got {(north, east, up, heading)}")
+        if north == 0.0 and east == 0.0 and up == 0.0 and heading == 0.0:
+            return self
+        x1d = np.array(self.reference.x1d)
+        x1d[:, 2] += heading
+        if self.acceleration is not None and heading != 0.0:
+            x1d[:, 0], x1d[:, 1] = roll_pitch_from_acceleration(
+                self.acceleration, x1d[:, 2], self.gravity
+            )
+        position = None
+        if self.position is not None:
+            position = self.position + np.array([north, east, -up])
+        s = self.start
+        start = dataclasses.replace(
+            s, north=s.north + north, east=s.east + east, altitude=s.altitude + up,
+            yaw=s.yaw + heading,
+        )  # fmt: skip
+        return dataclasses.replace(
+            self,
+            reference=Reference(dt=self.dt, x1d=x1d),
+            start=start,
+            takeoff_altitude=self.takeoff_altitude + up,
+            position=position,
+            run_sha256=None,
+        )
+
     def phase_at(self, t: float) -> Phase | None:
         for p in self.phases:
             if p.t_start <= t <= p.t_end:
