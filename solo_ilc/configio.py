@@ -121,6 +121,8 @@ def _join(path: str, key: str) -> str:
 
 
 def _convert(tp: Any, value: Any, file: str, path: str, meta: dict[str, Any]) -> Any:
+    if tp is Any:  # plain YAML data another schema checks (a formation's scenario overrides)
+        return value
     origin = get_origin(tp)
     if dataclasses.is_dataclass(tp) and isinstance(tp, type):
         return _convert_dataclass(tp, value, file, path)

@@ -19,6 +19,7 @@ timeout.
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 from dataclasses import dataclass
 
@@ -66,6 +67,9 @@ class Readiness:
     ekf_flags: int | None = None
     gps_fix: int | None = None
     home: bool = False
+    # HOME_POSITION's home (lat, lon deg) and where it is in the local frame (x north,
+    # y east, m): what places this vehicle's LOCAL_POSITION_NED among other vehicles'
+    home_fix: tuple[float, float, float, float] | None = None
 
     @property
     def ekf_text(self) -> str:
@@ -93,6 +97,14 @@ class Readiness:
         return f"{bit}, {self.ekf_text}, {self.gps_text}, {home}"
 
 
+def _home_fix(msg: MavMessage) -> tuple[float, float, float, float] | None:
+    lat, lon = int(msg.latitude) * 1e-7, int(msg.longitude) * 1e-7
+    x, y = float(msg.x), float(msg.y)
+    if not (math.isfinite(x) and math.isfinite(y)) or abs(lat) > 90 or abs(lon) > 180:
+        return None  # a malformed report places nothing
+    return lat, lon, x, y
+
+
 class ReadinessTracker:
     def __init__(self) -> None:
         self.state = Readiness()
@@ -108,4 +120,4 @@ class ReadinessTracker:
         elif mtype == "GPS_RAW_INT":
             self.state = dataclasses.replace(s, gps_fix=int(msg.fix_type))
         elif mtype == "HOME_POSITION":
-            self.state = dataclasses.replace(s, home=True)
+            self.state = dataclasses.replace(s, home=True, home_fix=_home_fix(msg))

@@ -73,6 +73,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    type=live_address,
                    help="serve the run to Foxglove over its WebSocket protocol (default "
                    f"{default.host}:{default.port}; needs {live.INSTALL_HINT})")  # fmt: skip
+    p.add_argument("--warm-start", action="append", default=[], metavar="[NAME=]DIR",
+                   help="seed a new run's first pass from the run in DIR (e.g. "
+                   "RUN/vehicle-A), mapped through both vehicles' loop models; with "
+                   "--formation, NAME= picks the member (without: every member)")  # fmt: skip
+    p.add_argument("--formation", type=Path, metavar="FILE",
+                   help="fly a formation (missions/formation-*.yaml): each member its own "
+                   "run in RUN/vehicle-NAME, passes together")  # fmt: skip
     sim = p.add_argument_group("the bundled simulator (without --connect)")
     sim.add_argument("--scenario", default="nominal", help="config/scenarios/NAME or a path")
     sim.add_argument("--inner-loop", choices=("paper", "arducopter"), default=None)
@@ -115,6 +122,7 @@ def options_from(args: argparse.Namespace) -> FlyOptions:
         progress=not args.no_progress,
         plot=not args.no_plot,
         live=args.live,
+        warm_start=None if not args.warm_start else Path(args.warm_start[0]),
     )
 
 
@@ -166,4 +174,14 @@ def fly_report(
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.formation is not None:
+        from solo_ilc.formation.command import run_formation  # noqa: PLC0415
+
+        return run_formation(args, options_from(args))
+    if len(args.warm_start) > 1 or any("=" in w for w in args.warm_start):
+        import sys  # noqa: PLC0415
+
+        print("solo-ilc fly: one --warm-start DIR without NAME= (names are for "
+              "--formation members)", file=sys.stderr)  # fmt: skip
+        return 2
     return execute(options_from(args), args.json)

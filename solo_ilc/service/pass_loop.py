@@ -65,6 +65,8 @@ EndKind = Literal[
     "nonfinite",
     "interrupted",
     "strayed",
+    "formation",  # another member of the formation ended its pass
+    "separation",  # two members closer than formation.min_separation_m
     "error",
 ]
 # The stream is judged on the pass's own grid, not on the link's arrival count (which
@@ -433,4 +435,6 @@ class PassFlight(GuardedStream):
             k=end.k,
             end=end.kind,
             outcome=end.outcome,
+            stale=self.stale,  # samples that came after a newer one: not answered
+            duplicates=self.duplicates,
         )

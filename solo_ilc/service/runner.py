@@ -36,6 +36,7 @@ from solo_ilc.control.ilsmc import IlsmcGains
 from solo_ilc.control.inner_model import InnerLoopModel
 from solo_ilc.control.iteration import IlsmcLearner
 from solo_ilc.control.path_learning import PathRefusedError, attitude_lag
+from solo_ilc.control.warm_start import WarmStartError
 from solo_ilc.link.copter_modes import GUIDED, mode_number
 from solo_ilc.link.errors import SigningKeyError
 from solo_ilc.link.signing import load_key_file
@@ -43,6 +44,7 @@ from solo_ilc.link.telemetry import AttitudeSample
 from solo_ilc.link.vehicle import Vehicle
 from solo_ilc.log import (
     Feedforward,
+    FeedforwardError,
     IterationLogWriter,
     PassHeader,
     controller_digest,
@@ -60,8 +62,9 @@ from solo_ilc.mission import (
     load_mission,
     validate_reference,
 )
-from solo_ilc.service import identification, run_dir
+from solo_ilc.service import identification, run_dir, warm_start
 from solo_ilc.service.aftermath import Aftermath, RunStoppedError, hold_here
+from solo_ilc.service.fleet import FleetMember
 from solo_ilc.service.inner_loop import (
     LoopChoice,
     choose_inner_loop,
@@ -94,7 +97,7 @@ from solo_ilc.service.thrust import ClimbRateThrust, CollectiveThrust, Thrust
 _SYNTAX_ONLY = MissionLimits.unchecked(89.0)
 AXES = ("roll", "pitch", "yaw")
 # Ends after which the run continues (after the safe mode, once the link is back).
-_RECOVERABLE: frozenset[EndKind] = frozenset({"link_lost", "rate"})
+_RECOVERABLE: frozenset[EndKind] = frozenset({"link_lost", "rate", "formation"})
 
 
 @dataclass(frozen=True)
@@ -121,6 +124,7 @@ class FlyOptions:
     plot: bool = True
     handle_sigint: bool = True
     live: LiveAddress | None = None  # serve the run to Foxglove (``service.live``)
+    warm_start: Path | None = None  # a run directory whose learned term seeds pass 0
 
 
 @dataclass
@@ -132,6 +136,7 @@ class RunHooks:
     wrap_law: Callable[[int, PassLaw], PassLaw] | None = None
     on_pass: Callable[[PassReport], None] | None = None
     on_live: Callable[[LiveServer], None] | None = None  # the server is up, before connecting
+    member: FleetMember | None = None  # the run is one vehicle of a formation
 
 
 def learning_diverges(fly_cfg: FlyConfig, total: float, base: float) -> bool:
@@ -177,6 +182,12 @@ def apply_options(cfg: SoloConfig, o: FlyOptions) -> SoloConfig:
 
 async def fly(options: FlyOptions, console: Console, hooks: RunHooks | None = None) -> RunReport:
     """Fly a run; ConfigError for bad input, PreflightError when the vehicle is refused."""
+    return await prepare(options, console, hooks).main()
+
+
+def prepare(options: FlyOptions, console: Console, hooks: RunHooks | None = None) -> Run:
+    """A run ready to fly: config, mission syntax, signing key and run directory checked
+    (ConfigError, before anything starts or connects)."""
     cfg = apply_options(load_config(options.config), options)
     mission0 = load_mission(options.mission, cfg.controller.dt, _SYNTAX_ONLY)
     key_file = cfg.link.signing_key_file
@@ -189,8 +200,7 @@ async def fly(options: FlyOptions, console: Console, hooks: RunHooks | None = No
             raise ConfigError(options.config, "link.signing_key_file", str(exc)) from exc
     rdir = options.run_dir or default_run_dir(mission0)
     stored = _open_run_dir(rdir, mission0, cfg)
-    run = Run(options, cfg, console, hooks or RunHooks(), rdir, mission0, stored)
-    return await run.main()
+    return Run(options, cfg, console, hooks or RunHooks(), rdir, mission0, stored)
 
 
 def _open_run_dir(
@@ -357,10 +367,13 @@ class Run:
             )  # fmt: skip
         try:
             await self._airborne()
-            att = v.latest_attitude
-            stored = self.stored
-            self.yaw0 = stored.yaw0 if stored is not None else (att.yaw if att else 0.0)
-            self.mission = self.mission.anchored(self.yaw0)
+            if self.hooks.member is not None:
+                self.yaw0, self.mission = await self.hooks.member.place(v, self.mission)
+            else:
+                att = v.latest_attitude
+                stored = self.stored
+                self.yaw0 = stored.yaw0 if stored is not None else (att.yaw if att else 0.0)
+                self.mission = self.mission.anchored(self.yaw0)
             s = self.mission.start
             self.start = StartPoint(s.north, s.east, -s.altitude, s.yaw)
             model = await self._model(choice)
@@ -431,7 +444,10 @@ class Run:
         c = controller_for("arducopter", cfg)
         axes = learn_axes("arducopter", cfg, self.mission)
         try:
-            result = identification.check(
+            # off the event loop (seconds of fitting): other vehicles of a formation, and
+            # this one's hold, are still answered meanwhile
+            result = await asyncio.to_thread(
+                identification.check,
                 identification.recorded(flight.data, dt), dt, IlsmcGains(c.c, c.mu, c.lam),
                 lead=c.learning_lead, qfilter_hz=c.qfilter_hz,
                 learn_axes=(axes[0], axes[1], axes[2]), rates=rates_for("arducopter", cfg),
@@ -477,16 +493,28 @@ class Run:
             run_dir.refuse(self.rdir, diffs)
         found = latest_feedforward(self.rdir, mission.reference, mission.digest, digest)
         if found is None:  # a new run (or one that stopped between manifest and store)
-            ff = Feedforward.zeros(
-                mission.reference, mission.digest, controller_sha256=digest,
-                meta={"yaw0": self.yaw0},
-            )  # fmt: skip
+            ff = self._first_feedforward(model, digest)
             path = save_feedforward(self.rdir, ff)
         else:
             path, ff = found
         if self.stored is not None:
             self.console.say(f"resuming {self.rdir} at pass {ff.iteration} ({path.name})")
             self.baseline = first_pass_itae(self.rdir, mission)
+        return ff
+
+    def _first_feedforward(self, model: InnerLoopModel, digest: str) -> Feedforward:
+        """Nothing learned (u_ilc_0 = 0), or, with ``--warm-start``, another run's term."""
+        meta = {"yaw0": self.yaw0}
+        if self.o.warm_start is None:
+            m = self.mission
+            return Feedforward.zeros(m.reference, m.digest, controller_sha256=digest, meta=meta)
+        try:
+            ff, summary = warm_start.seed(
+                self.o.warm_start, self.learner, model, self.mission, self.path, meta, digest
+            )
+        except (WarmStartError, FeedforwardError, ConfigError) as exc:
+            raise PreflightError(str(exc)) from exc
+        self.console.say(summary)
         return ff
 
     # -- passes ------------------------------------------------------------------------
@@ -506,6 +534,8 @@ class Run:
                 self.hooks.on_pass(report)
             if stop is not None:
                 raise stop
+            if self.hooks.member is not None:
+                await self.hooks.member.all_ended(len(self.report.passes) - 1)
             flown = end.outcome == "completed" or (fly_cfg.learn_aborted and data.samples > 0)
             learn = flown and not self.o.frozen
             if end.outcome == "completed":
@@ -517,8 +547,10 @@ class Run:
                 # so its vehicle clock, heartbeat watch and rate checks see no stall.
                 first_fit = self.path is not None and self.path.drag is None
                 try:
+                    # the flown file's meta goes on (the heading anchor, where a warm start
+                    # came from), as replay carries it from the log
                     ff = await asyncio.to_thread(
-                        learn_from_log, Path(report.log), data, {"yaw0": self.yaw0}, self.path
+                        learn_from_log, Path(report.log), data, dict(ff.meta), self.path
                     )
                 except PathRefusedError as exc:
                     raise RunStoppedError(str(exc), 3) from exc
@@ -626,25 +658,9 @@ class Run:
                     distance_m=rep.distance_m, lean_deg=rep.lean_deg,
                     yaw_error_deg=rep.yaw_error_deg,
                 )  # fmt: skip
-                if self.pass_mode != GUIDED:
-                    await v.set_mode(self.pass_mode)
-                law: PassLaw = learner.law()
-                if self.hooks.wrap_law is not None:
-                    law = self.hooks.wrap_law(j, law)
-                bar = ProgressBar(sys.stderr, f"pass {j:>3}", enabled=self.console.progress)
-                hook = self.hooks.on_sample
-                flight = PassFlight(
-                    v, law, mission, j, self._thrust(mission), writer, mode=self.pass_mode,
-                    progress=bar.update,
-                    hook=None if hook is None else (lambda k, s: hook(j, k, s)),
-                    max_path_error_m=cfg.safety.max_path_error_m,
-                    min_altitude_m=cfg.safety.min_altitude_m,
-                )  # fmt: skip
-                writer.event("pass_start", f"pass {j} (attempt {attempt})", self._now())
-                try:
-                    end = await self._stream(flight)
-                finally:
-                    bar.close()
+                end, flight = await self._fly_reference(j, attempt, mission, writer)
+            if self.hooks.member is not None:
+                self.hooks.member.ended(len(self.report.passes), end, flight)
             decision = await self._after(end, writer)
             writer.finish(end.outcome, end.reason)
         finally:
@@ -668,6 +684,40 @@ class Run:
         if decision is None and self.recorder.error is not None:
             decision = RunStoppedError(f"pass {j}: the log is incomplete ({self.recorder.error})")
         return report, end, data or PassData.empty(self.mission.n), decision
+
+    async def _fly_reference(
+        self, j: int, attempt: int, mission: MissionReference, writer: IterationLogWriter
+    ) -> tuple[PassEnd, PassFlight | None]:
+        """From the start point, settled: the pass itself (in a formation, once every
+        member is settled at its own, and not at all when another could not)."""
+        v, cfg = self.v, self.cfg
+        member = self.hooks.member
+        if member is not None:
+            abort = await member.before_pass(len(self.report.passes))
+            if abort is not None:
+                writer.event("abort", abort, self._now(), end="formation")
+                return PassEnd("aborted", "formation", abort, v.link_time(), None), None
+        if self.pass_mode != GUIDED:
+            await v.set_mode(self.pass_mode)
+        law: PassLaw = self.learner.law()
+        if self.hooks.wrap_law is not None:
+            law = self.hooks.wrap_law(j, law)
+        bar = ProgressBar(sys.stderr, f"pass {j:>3}", enabled=self.console.progress)
+        hook = self.hooks.on_sample
+        flight = PassFlight(
+            v, law, mission, j, self._thrust(mission), writer, mode=self.pass_mode,
+            progress=bar.update,
+            hook=None if hook is None else (lambda k, s: hook(j, k, s)),
+            max_path_error_m=cfg.safety.max_path_error_m,
+            min_altitude_m=cfg.safety.min_altitude_m,
+        )  # fmt: skip
+        writer.event("pass_start", f"pass {j} (attempt {attempt})", self._now())
+        if member is not None:
+            member.flying(flight)
+        try:
+            return await self._stream(flight), flight
+        finally:
+            bar.close()
 
     def _pass_mission(self, ff: Feedforward) -> MissionReference:
         """The mission pass ``ff.iteration`` flies: the run's, with the path correction

@@ -54,6 +54,7 @@ class SimulatorSpec:
     sysid: int = 1
     signing_key_file: str | None = None
     params: tuple[tuple[str, float], ...] = ()  # --param NAME=VALUE at start
+    events: str | None = None  # --log FILE: what the simulator saw and did, as JSON lines
 
     def argv(self) -> list[str]:
         args = [
@@ -81,6 +82,8 @@ class SimulatorSpec:
             args += ["--signing-key", self.signing_key_file]
         for name, value in self.params:
             args += ["--param", f"{name}={value:g}"]
+        if self.events is not None:
+            args += ["--log", self.events]
         return args
 
 
