@@ -18,7 +18,7 @@ import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Generic, Literal, TypeVar, cast
 
 import numpy as np
 import zstandard
@@ -44,6 +44,7 @@ from solo_ilc.configio import ConfigError
 from solo_ilc.control.iteration import IlsmcLearner
 from solo_ilc.control.reference import Reference
 from solo_ilc.log import names
+from solo_ilc.log.channel_decoding import Corrupt, LoggedMessage, columns, decoded
 from solo_ilc.log.feedforward import Feedforward
 from solo_ilc.log.learning_record import learner_from_mapping
 from solo_ilc.log.npz import npz_arrays
@@ -53,6 +54,7 @@ from solo_ilc.mission.mission_reference import StartState, reference_digest
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
+ArrayT = TypeVar("ArrayT")
 MAGIC_LEN = 8
 HEADER_LEN = 9  # opcode (1) + length (8)
 # The writer's chunks are at most its 64 MiB chunk size and its attachments a few MB: a
@@ -78,33 +80,70 @@ class ChannelInfo:
     schema: bytes = field(repr=False)
 
 
-@dataclass(frozen=True)
+class _Column(Generic[ArrayT]):
+    """One column of ``Samples``; a column the reader was not asked for is an error, never
+    an array of stand-in values."""
+
+    name = ""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Samples, owner: type | None = None) -> ArrayT:
+        try:
+            return cast(ArrayT, obj.columns[self.name])
+        except KeyError:
+            raise AttributeError(
+                f"{names.TOPIC_SAMPLE}.{self.name} was not read (read with a Selection "
+                f"that names it; this one read {sorted(obj.columns)})"
+            ) from None
+
+
 class Samples:
     """Per-sample controller state, one row per logged sample (in logging order); vectors
-    are (N, 3) in rad / rad/s, ``S_prev`` NaN where it was null; ``log_time`` in s."""
+    are (N, 3) in rad / rad/s, ``S_prev`` NaN where it was null; ``log_time`` in s. Holds
+    the fields the reader's ``Selection`` asked for (``log_time`` and ``k`` always)."""
 
-    log_time: FloatArray
-    k: IntArray
-    t: FloatArray
-    time_boot_ms: IntArray
-    x1: FloatArray
-    x2: FloatArray
-    x_d: FloatArray
-    x2d: FloatArray
-    e1: FloatArray
-    e2: FloatArray
-    sigma: FloatArray
-    S_prev: FloatArray
-    u_eq: FloatArray
-    u_ilc: FloatArray
-    u_hat: FloatArray
-    e_hat: FloatArray
-    saturated: BoolArray
-    thrust: FloatArray
-    climb_rate: FloatArray
+    log_time = _Column[FloatArray]()
+    k = _Column[IntArray]()
+    t = _Column[FloatArray]()
+    time_boot_ms = _Column[IntArray]()
+    x1 = _Column[FloatArray]()
+    x2 = _Column[FloatArray]()
+    x_d = _Column[FloatArray]()
+    x2d = _Column[FloatArray]()
+    e1 = _Column[FloatArray]()
+    e2 = _Column[FloatArray]()
+    sigma = _Column[FloatArray]()
+    S_prev = _Column[FloatArray]()
+    u_eq = _Column[FloatArray]()
+    u_ilc = _Column[FloatArray]()
+    u_hat = _Column[FloatArray]()
+    e_hat = _Column[FloatArray]()
+    saturated = _Column[BoolArray]()
+    thrust = _Column[FloatArray]()
+    climb_rate = _Column[FloatArray]()
+
+    def __init__(self, columns: dict[str, Any]) -> None:
+        self.columns = columns
 
     def __len__(self) -> int:
         return int(self.k.shape[0])
+
+
+@dataclass(frozen=True)
+class Selection:
+    """What a reader decodes: the /ilc/sample fields, the decoded MAVLink channels, the raw
+    frames. Metadata, attachments, /ilc/event and /ilc/path are always read."""
+
+    sample_fields: tuple[str, ...] = tuple(SAMPLE_FIELDS)
+    mavlink: bool = True
+    raw: bool = True
+
+    def __post_init__(self) -> None:
+        unknown = set(self.sample_fields) - set(SAMPLE_FIELDS)
+        if unknown or "k" not in self.sample_fields:
+            raise ValueError(f"sample fields must include 'k' and be of {list(SAMPLE_FIELDS)}")
 
 
 @dataclass(frozen=True)
@@ -168,6 +207,8 @@ class IterationLog:
     mavlink: tuple[MavlinkRecord, ...] = field(repr=False)
     raw: tuple[RawFrame, ...] = field(repr=False)
     path_track: PathTrack | None = field(default=None, repr=False)  # None: no such channel
+    message_counts: dict[str, int] = field(default_factory=dict, repr=False)  # by topic
+    read_by: Literal["linear", "index"] = "linear"  # which reader vouched for the file
 
     def meta(self, name: str) -> dict[str, Any]:
         if name not in self.metadata:
@@ -258,24 +299,30 @@ class IterationLog:
 def read_iteration_log(path: str | Path, *, decode_mavlink: bool = True) -> IterationLog:
     """Read one pass log. Raises ``CorruptLogError`` for damage, returns ``complete=False`` for a
     file that stops early; ``decode_mavlink=False`` skips the decoded MAVLink channels."""
+    return read_linear(path, Selection(mavlink=decode_mavlink))
+
+
+def read_linear(path: str | Path, selection: Selection) -> IterationLog:
+    """Every record in file order (see the module docstring), decoding what ``selection``
+    asks for."""
     p = Path(path)
     try:
         f = open(p, "rb")  # noqa: SIM115 - closed below
     except OSError as exc:
         raise CorruptLogError(p, "", f"cannot read: {exc.strerror or exc}") from exc
     with f:
-        return _Walk(p, f, decode_mavlink).run()
+        return _Walk(p, f, selection).run()
 
 
 class _Walk:
-    def __init__(self, path: Path, f: Any, decode_mavlink: bool) -> None:
+    def __init__(self, path: Path, f: Any, selection: Selection) -> None:
         self.path = path
         self.f = f
         self.size = os.fstat(f.fileno()).st_size
-        self.decode_mavlink = decode_mavlink
+        self.selection = selection
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
-        self.messages: dict[int, list[tuple[int, bytes, int]]] = {}  # channel -> (t, data, at)
+        self.messages: dict[int, list[LoggedMessage]] = {}  # channel -> (t, data, at)
         self.metadata: dict[str, dict[str, Any]] = {}
         self.attachments: dict[str, bytes] = {}
         self.stats: Statistics | None = None
@@ -430,20 +477,20 @@ class _Walk:
             self._check_summary()
             self._check_summary_crc()
         by_topic = {ch.topic: cid for cid, ch in self.channels.items()}
-        infos = {
-            ch.topic: ChannelInfo(
-                ch.topic,
-                ch.message_encoding,
-                self.schemas[ch.schema_id].name,
-                self.schemas[ch.schema_id].encoding,
-                bytes(self.schemas[ch.schema_id].data),
+        infos = channel_infos(self.channels, self.schemas)
+        samples = Samples(
+            columns(
+                self.messages.get(by_topic.get(names.TOPIC_SAMPLE, -1), []),
+                names.TOPIC_SAMPLE,
+                SAMPLE_FIELDS,
+                "sample",
+                self.selection.sample_fields,
+                self.corrupt,
             )
-            for ch in self.channels.values()
-        }
-        samples = self._samples(self.messages.get(by_topic.get(names.TOPIC_SAMPLE, -1), []))
-        events = self._events(self.messages.get(by_topic.get(names.TOPIC_EVENT, -1), []))
+        )
+        events = events_of(self.messages.get(by_topic.get(names.TOPIC_EVENT, -1), []), self.corrupt)
         path_id = by_topic.get(names.TOPIC_PATH)
-        track = None if path_id is None else self._path(self.messages.get(path_id, []))
+        track = None if path_id is None else path_track_of(self.messages[path_id], self.corrupt)
         mav: list[MavlinkRecord] = []
         raw: list[tuple[int, RawFrame]] = []
         for cid, ch in self.channels.items():
@@ -452,11 +499,12 @@ class _Walk:
                 continue
             msgs = self.messages.get(cid, [])
             if parts[3] == "raw" and ch.message_encoding == names.RAW_ENCODING:
-                raw.extend((t, RawFrame(parts[2], t / 1e9, data)) for t, data, _ in msgs)
-            elif self.decode_mavlink:
+                if self.selection.raw:
+                    raw.extend((t, RawFrame(parts[2], t / 1e9, data)) for t, data, _ in msgs)
+            elif self.selection.mavlink:
                 mav.extend(
                     MavlinkRecord(parts[2], t / 1e9, parts[3], d)
-                    for t, d in self._decoded(msgs, ch.topic)
+                    for t, d in decoded(msgs, ch.topic, self.corrupt)
                 )
         mav.sort(key=lambda m: m.log_time)
         raw.sort(key=lambda r: r[0])  # stable: frames of one time keep their order
@@ -474,63 +522,43 @@ class _Walk:
             mavlink=tuple(mav),
             raw=tuple(r for _, r in raw),
             path_track=track,
+            message_counts={
+                ch.topic: len(self.messages.get(cid, [])) for cid, ch in self.channels.items()
+            },
         )
 
-    def _decoded(self, msgs: list[tuple[int, bytes, int]], topic: str) -> list[tuple[int, Any]]:
-        try:
-            docs = json.loads(b"[" + b",".join(d for _, d, _ in msgs) + b"]")
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            for _, d, at in msgs:  # find the culprit to name its chunk
-                try:
-                    json.loads(d)
-                except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-                    raise self.corrupt(at, f"{topic}: a message is not JSON: {exc}") from exc
-            raise
-        return [(t, doc) for (t, _, _), doc in zip(msgs, docs, strict=True)]
 
-    def _events(self, msgs: list[tuple[int, bytes, int]]) -> tuple[Event, ...]:
-        try:
-            return tuple(
-                Event(t / 1e9, d["kind"], d["message"], d["time_boot_ms"], d["k"], d["data"])
-                for t, d in self._decoded(msgs, names.TOPIC_EVENT)
-            )
-        except (KeyError, TypeError) as exc:
-            raise self.corrupt(
-                msgs[0][2], f"{names.TOPIC_EVENT}: malformed event ({exc!r})"
-            ) from exc
+def channel_infos(
+    channels: dict[int, Channel], schemas: dict[int, Schema]
+) -> dict[str, ChannelInfo]:
+    """Each channel by topic with its schema (every channel's schema is known)."""
+    return {
+        ch.topic: ChannelInfo(
+            ch.topic,
+            ch.message_encoding,
+            schemas[ch.schema_id].name,
+            schemas[ch.schema_id].encoding,
+            bytes(schemas[ch.schema_id].data),
+        )
+        for ch in channels.values()
+    }
 
-    def _samples(self, msgs: list[tuple[int, bytes, int]]) -> Samples:
-        return Samples(**self._columns(msgs, names.TOPIC_SAMPLE, SAMPLE_FIELDS, "sample"))
 
-    def _path(self, msgs: list[tuple[int, bytes, int]]) -> PathTrack:
-        return PathTrack(**self._columns(msgs, names.TOPIC_PATH, PATH_FIELDS, "path sample"))
+def events_of(msgs: list[LoggedMessage], corrupt: Corrupt) -> tuple[Event, ...]:
+    """The /ilc/event channel's messages as events."""
+    try:
+        return tuple(
+            Event(t / 1e9, d["kind"], d["message"], d["time_boot_ms"], d["k"], d["data"])
+            for t, d in decoded(msgs, names.TOPIC_EVENT, corrupt)
+        )
+    except (KeyError, TypeError) as exc:
+        raise corrupt(msgs[0][2], f"{names.TOPIC_EVENT}: malformed event ({exc!r})") from exc
 
-    def _columns(
-        self,
-        msgs: list[tuple[int, bytes, int]],
-        topic: str,
-        fields: dict[str, tuple[str, dict[str, Any]]],
-        what: str,
-    ) -> dict[str, Any]:
-        docs = self._decoded(msgs, topic)
-        cols: dict[str, Any] = {"log_time": np.array([t / 1e9 for t, _ in docs], dtype=np.float64)}
-        try:
-            for name, (kind, _) in fields.items():
-                values = [d[name] for _, d in docs]
-                if kind == "vec":
-                    nan3 = [np.nan] * 3
-                    arr = np.array([nan3 if v is None else v for v in values], dtype=np.float64)
-                    cols[name] = arr.reshape(len(values), 3)
-                elif kind == "int":
-                    cols[name] = np.array(values, dtype=np.int64)
-                elif kind == "bool":
-                    cols[name] = np.array(values, dtype=np.bool_)
-                else:
-                    cols[name] = np.array(values, dtype=np.float64)
-        except (KeyError, TypeError, ValueError) as exc:
-            at = msgs[0][2] if msgs else 0
-            raise self.corrupt(at, f"{topic}: malformed {what} ({exc!r})") from exc
-        return cols
+
+def path_track_of(msgs: list[LoggedMessage], corrupt: Corrupt) -> PathTrack:
+    """The /ilc/path channel's messages as a track."""
+    cols = columns(msgs, names.TOPIC_PATH, PATH_FIELDS, "path sample", tuple(PATH_FIELDS), corrupt)
+    return PathTrack(**cols)
 
 
 def parse_raw_frames(frames: tuple[RawFrame, ...] | list[RawFrame]) -> list[Any]:
