@@ -2,6 +2,8 @@
 
 - ``iteration_writer``: ``IterationLogWriter``, ``PassHeader``, ``log_path``;
 - ``iteration_reader``: ``read_iteration_log`` -> ``IterationLog``, ``parse_raw_frames``;
+- ``indexed_reader``: ``read_selected`` (only the channels and sample fields a
+  ``Selection`` names, through the summary's indexes when the file is whole);
 - ``feedforward``: ``Feedforward``, ``save_feedforward``, ``load_feedforward``,
   ``latest_feedforward``;
 - ``learning_record``: ``controller_digest`` and the learner <-> JSON mapping;
@@ -19,10 +21,12 @@ from solo_ilc.log.feedforward import (
     save_feedforward,
     write_feedforward,
 )
+from solo_ilc.log.indexed_reader import read_selected
 from solo_ilc.log.iteration_reader import (
     CorruptLogError,
     IncompleteLogError,
     IterationLog,
+    Selection,
     parse_raw_frames,
     read_iteration_log,
 )
@@ -37,6 +41,7 @@ __all__ = [
     "IterationLog",
     "IterationLogWriter",
     "PassHeader",
+    "Selection",
     "controller_digest",
     "feedforward_path",
     "latest_feedforward",
@@ -44,6 +49,7 @@ __all__ = [
     "log_path",
     "parse_raw_frames",
     "read_iteration_log",
+    "read_selected",
     "save_feedforward",
     "write_feedforward",
 ]

@@ -23,7 +23,7 @@ from solo_ilc.configio import ConfigError
 from solo_ilc.control.ilsmc import tracking_errors
 from solo_ilc.control.path_learning import PathCorrection, PathRefusedError
 from solo_ilc.control.path_metrics import grid_of
-from solo_ilc.log import Feedforward, IterationLog, controller_digest, read_iteration_log
+from solo_ilc.log import Feedforward, IterationLog, Selection, controller_digest, read_selected
 from solo_ilc.log import names as log_names
 from solo_ilc.log.path_record import path_learning_of
 from solo_ilc.replay.errors import ReplayError
@@ -34,6 +34,11 @@ FloatArray = NDArray[np.float64]
 
 CHAIN_ATOL = 1e-9  # rad: replay is exact; anything above this is another computation
 LOG_NAME = re.compile(r"^iter-(\d{4,})(?:-retry(\d+))?\.mcap$")
+# What replay (and the report) read of a pass log: the learning needs k, x1 and x2, the
+# trace u_hat and the pass's start time. The MAVLink channels are for viewers.
+REPLAY_READ = Selection(
+    sample_fields=("k", "time_boot_ms", "x1", "x2", "u_hat"), mavlink=False, raw=False
+)
 _WINDOW_EVENTS = ("pass_start", "pass_stop", "abort", "mode_change", "link_lost", "disarmed")
 
 
@@ -81,7 +86,7 @@ def read_summary(log: IterationLog, trace: PassTrace | None) -> dict[str, Any]:
             for e in log.events
             if e.kind in _WINDOW_EVENTS
         ],
-        "raw_frames": {d: sum(1 for f in log.raw if f.direction == d) for d in ("in", "out")},
+        "raw_frames": {d: log.message_counts.get(log_names.raw_topic(d), 0) for d in ("in", "out")},
         "time_span": span,
         "gaps": [] if trace is None else trace.gaps(),
         "window": "the pass's samples k = 0 .. n - 1 (k counted from the first sample, "
@@ -163,7 +168,7 @@ def _path_of(log: IterationLog, n: int) -> tuple[FloatArray | None, FloatArray |
 
 
 def _load(path: Path, partial: bool) -> tuple[IterationLog, PassTrace]:
-    log = read_iteration_log(path, decode_mavlink=False)
+    log = read_selected(path, REPLAY_READ)
     why = incomplete(log)
     try:
         trace = mcap_trace(log)

@@ -13,10 +13,10 @@ from pathlib import Path
 from typing import Any
 
 from solo_ilc.configio import ConfigError
-from solo_ilc.log import read_iteration_log
+from solo_ilc.log import read_selected
 from solo_ilc.replay import FlightOptions, PassTrace, mcap_trace, replay_logs
 from solo_ilc.replay.inputs import log_kind
-from solo_ilc.replay.mcap_replay import LOG_NAME, read_summary
+from solo_ilc.replay.mcap_replay import LOG_NAME, REPLAY_READ, read_summary
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,7 @@ def run_logs(run_dir: Path) -> list[Path]:
 
 def _mcap_entry(path: Path) -> Entry:
     try:
-        log = read_iteration_log(path, decode_mavlink=False)
+        log = read_selected(path, REPLAY_READ)
     except ConfigError as exc:
         return Entry(path, None, str(exc))
     try:
