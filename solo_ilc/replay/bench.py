@@ -4,7 +4,10 @@ beside pymavlink's own parsing of the same file, in the same run.
 - MCAP: a pass flown in-process (``synthetic.fly_logged_pass``: 60,000 samples, each with
   its ATTITUDE in and SET_ATTITUDE_TARGET out) replayed end to end (read, check, eq. (60)).
   Baseline: pymavlink parsing the file's raw MAVLink frames (both directions), held in
-  memory: what any replay must at least do if it re-parsed the wire.
+  memory: what any replay must at least do if it re-parsed the wire. Target (issue 12):
+  replay at least 3x faster than that parse. Beside it, the reading alone through the
+  summary's indexes (what replay does) and through the linear walk (what a cut or
+  doubtful log gets).
 - DataFlash: ATT and RATE at 100 Hz (120,000 records) replayed end to end (DFReader's index,
   decoding, resampling, identification, eq. (60)). Baseline: DFReader opening the file
   and ``recv_match`` over the same ATT and RATE records, message by message.
@@ -21,7 +24,8 @@ from pathlib import Path
 
 from solo_ilc.bench.registry import BenchOptions, BenchRow, register
 from solo_ilc.config import load_config
-from solo_ilc.log import Feedforward, controller_digest, read_iteration_log
+from solo_ilc.log import Feedforward, controller_digest, read_iteration_log, read_selected
+from solo_ilc.log.iteration_reader import read_linear
 from solo_ilc.mission import load_mission
 
 RATE_HZ = 100.0
@@ -50,7 +54,7 @@ def _best(fn: object, repeats: int) -> float:
 def _mcap_rows(folder: Path, seconds: float, reps: int, label: str) -> list[BenchRow]:
     from pymavlink.dialects.v20 import ardupilotmega  # noqa: PLC0415
 
-    from solo_ilc.replay.mcap_replay import replay_mcap  # noqa: PLC0415
+    from solo_ilc.replay.mcap_replay import REPLAY_READ, replay_mcap  # noqa: PLC0415
     from solo_ilc.replay.synthetic import fly_logged_pass, paper_learner  # noqa: PLC0415
 
     cfg = load_config()
@@ -72,7 +76,8 @@ def _mcap_rows(folder: Path, seconds: float, reps: int, label: str) -> list[Benc
 
     base = _best(parse, reps)
     value = _best(lambda: replay_mcap([path]), reps)
-    reading = _best(lambda: read_iteration_log(path, decode_mavlink=False), reps)
+    indexed = _best(lambda: read_selected(path, REPLAY_READ), reps)
+    linear = _best(lambda: read_linear(path, REPLAY_READ), reps)
     n = mission.n
     size = path.stat().st_size / 1e6
     return [
@@ -83,16 +88,27 @@ def _mcap_rows(folder: Path, seconds: float, reps: int, label: str) -> list[Benc
             "s",
             baseline=base,
             baseline_name=f"pymavlink parse of its {2 * n} frames",
-            note=f"{n} samples, {size:.1f} MB",
+            target=base / 3.0,
+            note=f"{base / value:.2f}x faster than the parse (target 3x); {n} samples, "
+            f"{size:.1f} MB",
         ),
         BenchRow(
             "replay",
-            f"MCAP {label}: of which reading the log",
-            reading,
+            f"MCAP {label}: of which reading the log (indexes)",
+            indexed,
             "s",
             baseline=value,
             baseline_name="the whole replay",
-            note="read_iteration_log: mcap record parsing and the samples' JSON",
+            note="read_selected: summary and data CRCs, the /ilc/* messages only",
+        ),
+        BenchRow(
+            "replay",
+            f"MCAP {label}: the same read by the linear walk",
+            linear,
+            "s",
+            baseline=indexed,
+            baseline_name="through the indexes",
+            note="read_linear: every record (a cut or doubtful log is read this way)",
         ),
         BenchRow("replay", f"MCAP {label}: replay throughput", n / value, "samples/s"),
     ]
