@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap.records import Chunk
-from mcap.writer import IndexType, Writer
+from mcap.writer import CompressionType, IndexType, Writer
 from pass_fixture import FlownPass, first_feedforward, fly_pass, make_learner, solo_sine
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from test_damaged_log import flipped, record_map
@@ -168,22 +168,9 @@ def test_a_damaged_chunk_of_only_channels_replay_skips_refuses_the_log(tmp_path:
     assert fast == slow and fast.startswith(f"{p}: byte {chunk.chunk_start_offset}: chunk"), fast
 
 
-@pytest.mark.parametrize(
-    ("why", "options"),
-    [
-        ("no message indexes", {"index_types": IndexType.ALL & ~IndexType.MESSAGE}),
-        ("no data CRC", {"enable_data_crcs": False}),
-        ("no summary CRC", {"enable_crcs": False}),
-        ("unchunked", {"use_chunking": False}),
-    ],
-)
-def test_a_log_rewritten_without_what_the_index_needs_is_read_linearly(
-    flown: FlownPass, tmp_path: Path, why: str, options: dict[str, object]
-) -> None:
-    """Another tool's copy of a log (the mcap library's Writer, other options): the index
-    cannot vouch for it, so it is read the linear way, and reads the same."""
-    p = tmp_path / "rewritten.mcap"
-    with open(flown.path, "rb") as src, open(p, "wb") as out:
+def rewrite(src_path: Path, p: Path, options: dict[str, object]) -> Path:
+    """``src_path`` copied record by record through the mcap library's Writer."""
+    with open(src_path, "rb") as src, open(p, "wb") as out:
         reader = make_reader(src)
         w = Writer(out, **{"enable_data_crcs": True, **options})  # type: ignore[arg-type]
         w.start()
@@ -205,8 +192,34 @@ def test_a_log_rewritten_without_what_the_index_needs_is_read_linearly(
         for a in reader.iter_attachments():
             w.add_attachment(a.log_time, a.create_time, a.name, a.media_type, a.data)
         w.finish()
+    return p
+
+
+@pytest.mark.parametrize(
+    ("why", "options"),
+    [
+        ("no message indexes", {"index_types": IndexType.ALL & ~IndexType.MESSAGE}),
+        ("no data CRC", {"enable_data_crcs": False}),
+        ("no summary CRC", {"enable_crcs": False}),
+        ("unchunked", {"use_chunking": False}),
+    ],
+)
+def test_a_log_rewritten_without_what_the_index_needs_is_read_linearly(
+    flown: FlownPass, tmp_path: Path, why: str, options: dict[str, object]
+) -> None:
+    """Another tool's copy of a log (the mcap library's Writer, other options): the index
+    cannot vouch for it, so it is read the linear way, and reads the same."""
+    p = rewrite(flown.path, tmp_path / "rewritten.mcap", options)
     fast, slow = read_selected(p, REPLAY_READ), read_linear(p, REPLAY_READ)
     assert fast.read_by == "linear", why
     assert fast.complete and len(fast.samples) == int(flown.valid.sum())
     np.testing.assert_array_equal(fast.samples.x1, flown.x1[flown.valid])
     assert fast.metadata == slow.metadata and fast.attachments == slow.attachments
+
+
+def test_uncompressed_chunks_are_read_through_the_index(flown: FlownPass, tmp_path: Path) -> None:
+    p = rewrite(flown.path, tmp_path / "plain.mcap", {"compression": CompressionType.NONE})
+    fast, slow = read_selected(p, REPLAY_READ), read_linear(p, REPLAY_READ)
+    assert fast.read_by == "index"
+    same(fast, slow, REPLAY_READ.sample_fields)
+    np.testing.assert_array_equal(fast.samples.x1, flown.x1[flown.valid])
