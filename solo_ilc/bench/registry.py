@@ -24,6 +24,7 @@ SECTION_MODULES: list[str] = [
     "solo_ilc.service.path_bench",
     "solo_ilc.service.live_bench",
     "solo_ilc.sweep.bench",
+    "solo_ilc.formation.bench",
 ]
 
 
