@@ -84,7 +84,7 @@ def compare(
     """Each test's targets (as sent to the bundled simulator, on its exact 10 ms grid)
     replayed in-process, measured beside the SITL's recording of the same test."""
     freqs = multisine_freqs(folder)
-    rows = []
+    rows: list[Row] = []
     for test in tests:
         sitl = _metrics(read_recording(folder, SITL, test), freqs)
         sent = read_recording(folder, BUNDLED, test)

@@ -10,6 +10,7 @@ mode_guided.cpp); the navigation itself is the simple controller of navigation.p
 from __future__ import annotations
 
 import math
+from collections import deque
 from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -256,6 +257,8 @@ class Guided(Mode):
         self.vel: tuple[float, float] = (0.0, 0.0)
         self.vel_climb = 0.0
         self.yaw_rate = 0.0
+        # attitude targets received and not yet acting: (due us, angle, rates, climb, thrust?)
+        self.pending: deque[tuple[int, Vec3 | None, Vec3, float, bool]] = deque()
 
     def enter(self, v: Vehicle) -> str | None:
         self.takeoff.target = None
@@ -306,6 +309,7 @@ class Guided(Mode):
         self.use_thrust = False
         self.update_us = v.time_us
         self.timed_out = False
+        self.pending.clear()
         v.nav.reset_z(v.alt)
 
     def stop(self, v: Vehicle) -> None:
@@ -325,17 +329,26 @@ class Guided(Mode):
     def set_angle(
         self, v: Vehicle, angle: Vec3 | None, rates: Vec3, climb_or_thrust: float, use_thrust: bool
     ) -> None:
-        """ModeGuided::set_angle."""
+        """ModeGuided::set_angle, acting ``v.target_latency_us`` after it is received
+        (GUID_TIMEOUT counts from the receipt, as ArduCopter stamps it on arrival)."""
         if self.submode != "angle":
             self.angle_start(v)
-        elif not use_thrust and self.use_thrust:
-            v.nav.reset_z(v.alt)
-        self.angle = angle
-        self.rates = rates
-        self.climb_or_thrust = climb_or_thrust
-        self.use_thrust = use_thrust
         self.update_us = v.time_us
         self.timed_out = False
+        self.pending.append(
+            (v.time_us + v.target_latency_us, angle, rates, climb_or_thrust, use_thrust)
+        )
+        self._apply_due(v)
+
+    def _apply_due(self, v: Vehicle) -> None:
+        while self.pending and self.pending[0][0] <= v.time_us:
+            _, angle, rates, climb_or_thrust, use_thrust = self.pending.popleft()
+            if not use_thrust and self.use_thrust:
+                v.nav.reset_z(v.alt)
+            self.angle = angle
+            self.rates = rates
+            self.climb_or_thrust = climb_or_thrust
+            self.use_thrust = use_thrust
 
     def run(self, v: Vehicle, dt: float) -> None:
         if self.submode == "angle":
@@ -361,6 +374,7 @@ class Guided(Mode):
 
     def angle_run(self, v: Vehicle, dt: float) -> None:
         """ModeGuided::angle_control_run."""
+        self._apply_due(v)
         untargeted_us = v.time_us - self.update_us
         v.target_gap_max_us = max(v.target_gap_max_us, untargeted_us)
         if untargeted_us > v.params["GUID_TIMEOUT"] * 1e6:

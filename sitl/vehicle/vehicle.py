@@ -52,6 +52,10 @@ FORCE_ARM = 2989  # param2 of MAV_CMD_COMPONENT_ARM_DISARM that skips the checks
 FORCE_DISARM = 21196
 _CHANGE_WHEN_DISARMED = {"SIM_INNER_LOOP", "SIM_DT", "SCHED_LOOP_RATE"}
 PAPER, ARDUCOPTER = 0, 1
+# Loop ticks from an attitude target's arrival to the loop acting on it on ArduCopter: its
+# scheduler reads MAVLink after the fast loop and the mode applies it on a later one; 7.5
+# to 8.5 ms at 400 Hz on ArduCopter 4.7's SITL (docs/conformance.md, input latency)
+_TARGET_LATENCY_TICKS = 3
 
 
 class Vehicle:
@@ -208,6 +212,7 @@ class Vehicle:
             input_tc=p["ATC_INPUT_TC"],
             rate_ff_enabled=p["ATC_RATE_FF_ENAB"] != 0,
             torque_limit=self.torque_limit,
+            gyro_filter_hz=p["INS_GYRO_FILTER"],
         )
 
     def paper_gains(self) -> PidGains:
@@ -249,6 +254,12 @@ class Vehicle:
     @property
     def dt(self) -> float:
         return self.airframe.dt
+
+    @property
+    def target_latency_us(self) -> int:
+        """How long a SET_ATTITUDE_TARGET waits before it acts (none for the paper's loop,
+        eq. (53) at the outer loop's own rate)."""
+        return _TARGET_LATENCY_TICKS * self.tick_us if self.inner_kind == ARDUCOPTER else 0
 
     @property
     def lean_max(self) -> float:
