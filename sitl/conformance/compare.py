@@ -36,7 +36,8 @@ def excited_axis(test: str) -> int | None:
     return AXES.index(name) if name in AXES else None
 
 
-def _metrics(rec: Recording, freqs: list[list[float]]) -> dict[str, float]:
+def measure(rec: Recording, freqs: list[list[float]]) -> dict[str, float]:
+    """Every metric of one recording, keyed as ``Row.key``."""
     test, out = rec.test, {}
     ax = excited_axis(test)
     if test.endswith("_step") and ax is not None:
@@ -86,9 +87,9 @@ def compare(
     freqs = multisine_freqs(folder)
     rows: list[Row] = []
     for test in tests:
-        sitl = _metrics(read_recording(folder, SITL, test), freqs)
+        sitl = measure(read_recording(folder, SITL, test), freqs)
         sent = read_recording(folder, BUNDLED, test)
         flown = replay(sent.target, options).recording
-        ours = _metrics(Recording(test, flown.t, flown.target, flown.response, flown.rates), freqs)
+        ours = measure(Recording(test, flown.t, flown.target, flown.response, flown.rates), freqs)
         rows.extend(Row(key, sitl[key], ours[key]) for key in sitl)
     return rows

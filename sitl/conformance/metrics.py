@@ -201,3 +201,14 @@ def frequency_response(
 def off_axis_max(target: Array, response: Array) -> float:
     """The largest departure of an axis the test does not move from its (held) target."""
     return float(np.max(np.abs(response - target)))
+
+
+def shaped_rms(t_ours: Array, ours: Array, t_theirs: Array, theirs: Array, edge_s: float) -> Array:
+    """RMS per axis of (ours - theirs) at their sample times, ours interpolated, away from
+    the first and last ``edge_s`` of the test."""
+    keep = (t_theirs >= edge_s) & (t_theirs <= t_ours[-1] - edge_s)
+    diff = np.column_stack(
+        [np.interp(t_theirs[keep], t_ours, ours[:, i]) - theirs[keep, i] for i in range(3)]
+    )
+    out: Array = np.sqrt(np.mean(diff**2, axis=0))
+    return out

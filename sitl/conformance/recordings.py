@@ -54,3 +54,16 @@ def read_recording(folder: Path, vehicle: str, test: str) -> Recording:
     response[:, 2] = _relative_yaw(response[:, 2], start)
     rates = np.column_stack([col(f"{a}speed_dps") for a in AXES])
     return Recording(test, col("t_s"), target, response, rates)
+
+
+def read_shaped_target(folder: Path, vehicle: str, test: str) -> tuple[Array, Array]:
+    """The vehicle's own shaped target (ATTITUDE_TARGET, 50 Hz) during a test: t and
+    roll, pitch, yaw in deg, yaw relative to the yaw the test held at its start."""
+    path = folder / vehicle / "attitude_target" / f"{test}.csv"
+    with path.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    with (folder / vehicle / f"{test}.csv").open(newline="") as f:
+        held = float(next(csv.DictReader(f))["target_yaw_deg"])
+    shaped = np.array([[float(r[f"shaped_{a}_deg"]) for a in AXES] for r in rows])
+    shaped[:, 2] = _relative_yaw(shaped[:, 2], held)
+    return np.array([float(r["t_s"]) for r in rows]), shaped
