@@ -130,14 +130,6 @@ def param_table(
         ParamSpec("ATC_RATE_Y_MAX", 0, lo=0, hi=1080, name_33=ABSENT, doc="deg/s, 0 = none"),
         *_axis_gains(),
         ParamSpec(
-            "INS_GYRO_FILTER",
-            20,
-            INT16,
-            0,
-            256,
-            doc="Hz, the gyro's low-pass before the rate loop; 0 = off",
-        ),
-        ParamSpec(
             "GUID_TIMEOUT",
             3.0,
             lo=0.1,

@@ -10,10 +10,8 @@ input_euler_angle_roll_pitch_yaw) and AC_PID does with the rate error, at the lo
 2. angle P (ATC_ANG_x_P) through the same square-root controller gives a rate target,
    limited to ATC_RATE_x_MAX;
 3. rate PID (ATC_RAT_x_P/I/D/IMAX/FF with target, error and derivative filters FLTT,
-   FLTE, FLTD) on the gyro as the IMU delivers it, through AP_InertialSensor's
-   second-order low-pass at INS_GYRO_FILTER (the rate loop never sees the raw rate),
-   gives a normalised output in [-1, 1], which the motors turn into torque up to the
-   airframe's limit (VehicleConfig.torque_limits).
+   FLTE, FLTD) gives a normalised output in [-1, 1], which the motors turn into torque
+   up to the airframe's limit (VehicleConfig.torque_limits).
 
 Simplification: ArduPilot works on quaternion errors and body rates; this works per Euler
 axis on the paper's model, whose rates are the Euler rates (eqs. (43)-(45)). The two agree
@@ -68,41 +66,6 @@ def lowpass_alpha(dt: float, cutoff_hz: float) -> float:
     return dt / (dt + 1.0 / (_TWO_PI * cutoff_hz))
 
 
-class GyroFilter:
-    """A second-order Butterworth low-pass (bilinear transform, prewarped), the shape of
-    AP_InertialSensor's gyro filter (LowPassFilter2p); a cutoff of 0 passes the gyro.
-
-    Run at the loop rate: ArduPilot filters at the IMU's own, faster rate, which moves
-    the phase at the rate loop's frequencies by well under a degree for a 20 Hz cutoff."""
-
-    __slots__ = ("a1", "a2", "b0", "b1", "b2", "on", "w1", "w2")
-
-    def __init__(self, dt: float, cutoff_hz: float) -> None:
-        self.on = 0.0 < cutoff_hz < 0.5 / dt
-        k = math.tan(math.pi * cutoff_hz * dt) if self.on else 0.0
-        q = math.sqrt(2.0)
-        norm = 1.0 + q * k + k * k
-        self.b0 = k * k / norm
-        self.b1 = 2.0 * self.b0
-        self.b2 = self.b0
-        self.a1 = 2.0 * (k * k - 1.0) / norm
-        self.a2 = (1.0 - q * k + k * k) / norm
-        self.w1 = self.w2 = 0.0
-
-    def reset(self, x: float) -> None:
-        """Settled at x: the filter's output is x from the next sample on."""
-        w = x / (1.0 + self.a1 + self.a2) if self.on else 0.0
-        self.w1 = self.w2 = w
-
-    def apply(self, x: float) -> float:
-        if not self.on:
-            return x
-        w0 = x - self.a1 * self.w1 - self.a2 * self.w2
-        y = self.b0 * w0 + self.b1 * self.w1 + self.b2 * self.w2
-        self.w2, self.w1 = self.w1, w0
-        return y
-
-
 @dataclass(frozen=True)
 class ArduCopterGains:
     """Everything the loop reads, from the ATC_* parameters, in SI units."""
@@ -121,7 +84,6 @@ class ArduCopterGains:
     input_tc: float  # s
     rate_ff_enabled: bool
     torque_limit: Vec3  # N m at a normalised output of 1
-    gyro_filter_hz: float  # INS_GYRO_FILTER; 0 = off
 
 
 _STATE = ("target", "rate", "pid_target", "err", "deriv", "integ", "limited", "fresh")
@@ -256,15 +218,9 @@ class ArduCopterInnerLoop:
         self.dt = dt
         self.gains = gains
         self.axes = (_Axis(gains, 0, dt), _Axis(gains, 1, dt), _Axis(gains, 2, dt))
-        self.gyro = tuple(GyroFilter(dt, gains.gyro_filter_hz) for _ in range(3))
-        self.gyro_out: Vec3 = (0.0, 0.0, 0.0)
 
     def set_gains(self, gains: ArduCopterGains) -> None:
         """New gains; the controller's state carries over."""
-        if gains.gyro_filter_hz != self.gains.gyro_filter_hz:
-            self.gyro = tuple(GyroFilter(self.dt, gains.gyro_filter_hz) for _ in range(3))
-            for f, rate in zip(self.gyro, self.gyro_out, strict=True):
-                f.reset(rate)
         self.gains = gains
         fresh = (_Axis(gains, 0, self.dt), _Axis(gains, 1, self.dt), _Axis(gains, 2, self.dt))
         for old, new in zip(self.axes, fresh, strict=True):
@@ -273,13 +229,9 @@ class ArduCopterInnerLoop:
         self.axes = fresh
 
     def reset(self, y1: Vec3) -> None:
-        """Relax: the target becomes the current attitude, integrators and filters clear
-        (relaxed means still: landed or disarmed, so the gyro filters settle at zero)."""
+        """Relax: the target becomes the current attitude, integrators and filters clear."""
         for axis, angle in zip(self.axes, y1, strict=True):
             axis.reset(angle)
-        for f in self.gyro:
-            f.reset(0.0)
-        self.gyro_out = (0.0, 0.0, 0.0)
 
     @property
     def att_target(self) -> Vec3:
@@ -294,12 +246,9 @@ class ArduCopterInnerLoop:
     def update(
         self, desired: Vec3 | None, desired_rate: Vec3, y1: Vec3, y2: Vec3
     ) -> tuple[float, float, float]:
-        """Torque for an attitude demand (None: rates only) with its rate feed-forward;
-        y2 is the gyro as measured, filtered here as the IMU filters it."""
+        """Torque for an attitude demand (None: rates only) with its rate feed-forward."""
         r, p, y = self.axes
         lim = self.gains.torque_limit
-        fr, fp, fy = self.gyro
-        y2 = self.gyro_out = (fr.apply(y2[0]), fp.apply(y2[1]), fy.apply(y2[2]))
         if desired is None:
             return (
                 r.step(None, desired_rate[0], y1[0], y2[0]) * lim[0],

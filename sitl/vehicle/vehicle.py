@@ -212,7 +212,6 @@ class Vehicle:
             input_tc=p["ATC_INPUT_TC"],
             rate_ff_enabled=p["ATC_RATE_FF_ENAB"] != 0,
             torque_limit=self.torque_limit,
-            gyro_filter_hz=p["INS_GYRO_FILTER"],
         )
 
     def paper_gains(self) -> PidGains:

@@ -3,8 +3,7 @@
 A pilot's flight seldom moves the attitude target enough to identify the loop from it; the
 log carries the loop's parameters instead. This builds the ArduCopter cascade the simulator
 runs (``sitl.vehicle.inner_arducopter``: input shaping, angle P through the square-root
-controller, rate PID with its filters and limits on the gyro low-passed at
-INS_GYRO_FILTER) from them, flies fly's identification
+controller, rate PID with its filters and limits) from them, flies fly's identification
 excitation through it on the configured airframe (``vehicle:`` inertia and torque limits:
 the log does not say the airframe's), and fits the law's model to what it did with
 ``identify_loop``, as ``fly`` fits a flown excitation.
@@ -51,7 +50,6 @@ PID_SCALER, PID_SCALER_X, IMAX_SCALER = 1.27, 0.9, 1.0 / 4500.0
 X_FRAMES = (1, 2, 3)  # FRAME: X, V, H
 LOOP_RATE_HZ = 400.0  # SCHED_LOOP_RATE where the log does not say (a Pixhawk, a Solo)
 DEFAULT_INPUT_TC = 0.15  # ATC_INPUT_TC's default, where neither it nor RC_FEEL_RP is logged
-DEFAULT_GYRO_FILTER_HZ = 20.0  # INS_GYRO_FILTER's default (Copter 3.2 and later)
 
 
 class ParamsMissingError(ValueError):
@@ -117,13 +115,6 @@ def _shaping(params: Mapping[str, float], assumed: list[str]) -> float:
     return DEFAULT_INPUT_TC
 
 
-def _gyro_filter(params: Mapping[str, float], assumed: list[str]) -> float:
-    if "INS_GYRO_FILTER" in params:
-        return params["INS_GYRO_FILTER"]
-    assumed.append(f"INS_GYRO_FILTER = {DEFAULT_GYRO_FILTER_HZ:g}")
-    return DEFAULT_GYRO_FILTER_HZ
-
-
 def loop_params(params: Mapping[str, float], torque_limit: Vec3) -> LoopParams:
     """The cascade's gains from ATC_* (3.4+) or STB_*/RATE_* (3.1-3.3); raises
     ``ParamsMissingError`` naming what neither set has."""
@@ -177,16 +168,11 @@ def loop_params(params: Mapping[str, float], torque_limit: Vec3) -> LoopParams:
         input_tc=_shaping(params, assumed),
         rate_ff_enabled=ff_enabled,
         torque_limit=torque_limit,
-        gyro_filter_hz=_gyro_filter(params, assumed),
     )
     rate = params.get("SCHED_LOOP_RATE", LOOP_RATE_HZ)
     if "SCHED_LOOP_RATE" not in params:
         assumed.append(f"SCHED_LOOP_RATE = {LOOP_RATE_HZ:g}")
-    used = {
-        k: float(v)
-        for k, v in params.items()
-        if k.startswith(("ATC_", "STB_", "RATE_", "INS_GYRO_FILTER"))
-    }
+    used = {k: float(v) for k, v in params.items() if k.startswith(("ATC_", "STB_", "RATE_"))}
     return LoopParams(gains, rate, names, used, tuple(assumed))
 
 
