@@ -210,7 +210,11 @@ class Coordinator:
     def _finish(self, p: FormationPass) -> None:
         flown = self.flown.get(p.index, {})
         if len(flown) == len(self.members):
-            p.errors = formation_errors(self.planned, flown)
+            # pairs named in the formation file's order, whoever was placed first
+            order = list(self.members)
+            p.errors = formation_errors(
+                {n: self.planned[n] for n in order}, {n: flown[n] for n in order}
+            )
         if self._watch is not None:
             p.closest_m = self._watch.closest
         self.on_pass(p)
