@@ -47,8 +47,11 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	$(BIN)/mypy
 
+# Two workers, a test file each at a time (module fixtures fly once): the lockstep flights
+# wait for their answers (SIM_LSTEP_WAIT), so sharing the cores costs time, not passes.
+PYTEST_WORKERS ?= 2
 pytest: $(STAMP) $(FOXGLOVE_SCHEMAS) browser
-	$(BIN)/pytest
+	$(BIN)/pytest -n $(PYTEST_WORKERS) --dist loadfile
 
 test: lint typecheck pytest
 
