@@ -9,12 +9,15 @@ separated fields), and each refusal names the line, the column and the field.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from pymavlink import mavwp
+from pymavlink import mavutil, mavwp
 
 from solo_ilc.mission.errors import MissionError, at_line
 
@@ -47,12 +50,33 @@ class WplItem:
     autocontinue: int
 
 
+@contextlib.contextmanager
+def _mavwp_consistent() -> Iterator[None]:
+    """mavwp builds its MISSION_ITEMs with the dialect mavutil has loaded but picks their
+    arguments by the MAVLINK20 environment variable: a module that sets the variable after
+    mavutil loaded MAVLink 1 (a MAVLink 2 client in the same process) makes every item one
+    argument too many. Here the variable says what the loaded dialect is, then goes back."""
+    env = os.environ.get("MAVLINK20")
+    if mavutil.mavlink.WIRE_PROTOCOL_VERSION == "2.0":
+        os.environ["MAVLINK20"] = "1"
+    else:
+        os.environ.pop("MAVLINK20", None)
+    try:
+        yield
+    finally:
+        if env is None:
+            os.environ.pop("MAVLINK20", None)
+        else:
+            os.environ["MAVLINK20"] = env
+
+
 def read_wpl(path: str | Path, data: bytes) -> tuple[WplItem, ...]:
     """Validate ``data`` (the bytes of ``path``) and parse it with mavwp."""
     lines = _validated_lines(path, data)
     loader = mavwp.MAVWPLoader()
     try:
-        loader.load(str(path))
+        with _mavwp_consistent():
+            loader.load(str(path))
     except (OSError, ValueError, mavwp.MAVWPError) as exc:  # our checks should make this rare
         raise MissionError(path, "", f"pymavlink mavwp could not parse it: {exc}") from exc
     if loader.count() != len(lines):

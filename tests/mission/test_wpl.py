@@ -3,6 +3,8 @@ with the file, the line and, for a field, the column and the field's name."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -10,6 +12,8 @@ import pytest
 from mission_files import MISSIONS, Row, speed, wp, wpl_text, yaw_hold
 
 from solo_ilc.mission import MissionError, load_mission
+
+REPO = Path(__file__).resolve().parents[2]
 
 GOOD = wpl_text([wp(0, 0, 10), wp(20, 0, 10), wp(20, 20, 12)])
 GOOD_LINES = GOOD.splitlines()
@@ -165,3 +169,26 @@ def test_amsl_frame_is_converted_relative_to_home(write_mission: Callable[..., P
     assert m.position is not None
     assert -m.position[-1, 2] == pytest.approx(15.0, abs=1e-6)
     assert m.position[-1, 0] == pytest.approx(30.0, abs=2e-3)
+
+
+def test_a_mavlink2_client_set_up_after_mavutil_loaded_does_not_break_parsing(
+    tmp_path: Path,
+) -> None:
+    """mavwp picks MISSION_ITEM's arguments by the MAVLINK20 variable but builds it with the
+    dialect mavutil loaded; a MAVLink 2 client in the same process that sets the variable
+    late (tests/intrusion's does) broke every mission load in a fresh process."""
+    script = (
+        "import os\n"
+        "from pymavlink import mavutil\n"
+        "os.environ['MAVLINK20'] = '1'\n"
+        "from solo_ilc.mission import MissionLimits, load_mission\n"
+        f"m = load_mission({str(REPO / 'missions' / 'figure-eight.waypoints')!r}, 0.01,"
+        " MissionLimits.unchecked(89.0))\n"
+        "print(m.n, os.environ['MAVLINK20'], mavutil.mavlink.WIRE_PROTOCOL_VERSION)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script], check=False, capture_output=True, text=True, cwd=REPO
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    n, env, wire = done.stdout.split()
+    assert int(n) > 1000 and (env, wire) == ("1", "1.0")  # the variable is put back
