@@ -15,6 +15,7 @@ from solo_ilc.log.atomic import atomic_write
 from solo_ilc.replay.main import flight_options, print_json
 from solo_ilc.report.collect import Entry, collect
 from solo_ilc.report.figures import itae_figure, pass_figure, path_figure
+from solo_ilc.report.formation_page import is_formation, write_formation_report
 from solo_ilc.report.page import render
 
 HTML_NAME = "report.html"
@@ -63,7 +64,33 @@ def make_report(entries: list[Entry], out: Path, title: str) -> Report:
     return Report(html_path, figures, itae, entries, track)
 
 
+def _formation(args: argparse.Namespace) -> int:
+    """A formation's run folder: its page, and an ordinary report per member."""
+    run_dir = args.inputs[0]
+
+    def member(member_dir: Path, out: Path) -> Path:
+        entries = collect([member_dir])
+        return make_report(entries, out, f"solo-ilc report: {member_dir}").html
+
+    try:
+        page, doc = write_formation_report(run_dir, args.out or default_out(args.inputs), member)
+    except ConfigError as exc:
+        print(f"solo-ilc report: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print_json({"html": str(page), "passes": doc["passes"], "formation": doc.get("formation")})
+    else:
+        for p in doc["passes"]:
+            f = p.get("formation") or {}
+            err = "" if not f else f", error RMS {f['rms_m']:.3g} m, max {f['max_m']:.3g} m"
+            print(f"formation pass {p['seq']}: {p['outcome']}{err}")
+        print(f"wrote {page}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
+    if len(args.inputs) == 1 and is_formation(args.inputs[0]):
+        return _formation(args)
     options = flight_options(args, partial=True)
     try:
         entries = collect(

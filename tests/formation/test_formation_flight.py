@@ -25,6 +25,7 @@ from solo_ilc.formation.spec import load_formation
 from solo_ilc.log import latest_feedforward, load_feedforward, read_iteration_log
 from solo_ilc.replay.mcap_replay import replay_mcap
 from solo_ilc.service.run_report import Console
+from tests.report.test_browser import probe
 from tests.service.service_harness import fly_run, options
 
 pytestmark = pytest.mark.slow
@@ -222,3 +223,24 @@ def test_a_seed_the_receiving_vehicle_could_not_learn_from_is_refused(
         _single(tmp_path, "refused", warm=run / "vehicle-A", config=config)
     assert "refusing the warm start" in str(err.value) and "margin" in str(err.value)
     assert not list((tmp_path / "refused").glob("iter-*.mcap")), "no pass flown"
+
+
+def test_the_report_of_a_formation_is_its_page_and_one_report_per_member(
+    flown: tuple[Path, dict[str, Any]], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run, doc = flown
+    out = tmp_path / "report"
+    assert main(["report", str(run), "--out", str(out)]) == 0
+    said = capsys.readouterr().out
+    for p in doc["passes"]:
+        rms = p["formation"]["rms_m"]
+        assert f"formation pass {p['seq']}: completed, error RMS {rms:.3g} m" in said
+    page = out / "report.html"
+    text = page.read_text(encoding="utf-8")
+    assert text.count("<tr><td>") == PASSES and "Formation error per pass" in text
+    for name in ("A", "B"):
+        assert f'href="vehicle-{name}/report.html"' in text
+        member = (out / f"vehicle-{name}" / "report.html").read_text(encoding="utf-8")
+        assert member.count("<h2>pass ") == PASSES
+    seen = probe(page, tmp_path / "profile")
+    assert seen == {"errors": [], "images": 1, "broken": 0}
