@@ -8,6 +8,7 @@ member's own frame (its LOCAL_POSITION_NED, about its EKF origin) is placed in i
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -62,10 +63,19 @@ def check_separation(plans: Mapping[str, FloatArray], minimum: float, dt: float)
 
 
 @dataclass
-class _Latest:
-    k: float
-    pos: FloatArray
-    vel: FloatArray
+class _Track:
+    k: list[float]
+    pos: list[FloatArray]
+    vel: list[FloatArray]
+
+    def at(self, k: float) -> FloatArray:
+        """Where the member was at pass sample ``k`` (within its track): interpolated."""
+        i = bisect.bisect_left(self.k, k)
+        if i == 0:
+            return self.pos[0]
+        a, b = self.k[i - 1], self.k[i]
+        f = (k - a) / (b - a) if b > a else 1.0
+        return self.pos[i - 1] + f * (self.pos[i] - self.pos[i - 1])
 
 
 class SeparationWatch:
@@ -73,26 +83,37 @@ class SeparationWatch:
     frame); ``on_position`` returns why the pass must end, or None.
 
     The members' links deliver their samples at slightly different moments (in lockstep
-    each simulator runs at the pace of its own link), so a member is compared with where
-    the others are at the same pass time: their latest fix carried forward (or back) by its
-    velocity, never by more than ``horizon_s``; a member not heard within that is not
-    guessed at (its own link watchdog ends the pass)."""
+    each simulator runs at the pace of its own link, and they drift apart by seconds of pass
+    time), so a fix is compared with where each other member was at the same pass time: from
+    that member's own track when it is already there, else its latest fix carried forward by
+    its velocity, by at most ``horizon_s`` (a member not heard for longer is left to its own
+    link watchdog; its next fix is then compared with the others' tracks)."""
 
     def __init__(self, minimum: float, dt: float, horizon_s: float = 0.5) -> None:
         self.minimum = minimum
         self.dt = dt
         self.horizon = horizon_s / dt
-        self.latest: dict[str, _Latest] = {}
+        self.tracks: dict[str, _Track] = {}
         self.closest = math.inf
 
     def on_position(self, name: str, k: float, pos: Vec3, vel: Vec3) -> str | None:
-        me = _Latest(k, np.array(pos, dtype=np.float64), np.array(vel, dtype=np.float64))
-        self.latest[name] = me
-        for other, o in self.latest.items():
-            if other == name or abs(k - o.k) > self.horizon:
+        here = np.array(pos, dtype=np.float64)
+        mine = self.tracks.setdefault(name, _Track([], [], []))
+        if mine.k and k <= mine.k[-1]:
+            return None  # a fix out of order says nothing new
+        mine.k.append(k)
+        mine.pos.append(here)
+        mine.vel.append(np.array(vel, dtype=np.float64))
+        for other, t in self.tracks.items():
+            if other == name or not t.k:
                 continue
-            there = o.pos + o.vel * (k - o.k) * self.dt
-            d = float(np.linalg.norm(me.pos - there))
+            if t.k[-1] >= k >= t.k[0]:
+                there = t.at(k)
+            elif 0 <= k - t.k[-1] <= self.horizon:
+                there = t.pos[-1] + t.vel[-1] * (k - t.k[-1]) * self.dt
+            else:
+                continue
+            d = float(np.linalg.norm(here - there))
             self.closest = min(self.closest, d)
             if d < self.minimum:
                 return (

@@ -13,6 +13,7 @@ import contextlib
 import io
 import itertools
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -143,14 +144,16 @@ def test_a_pair_closer_than_the_minimum_in_flight_ends_the_pass_for_both(
 ) -> None:
     """B 6 m ahead of A along the leg, with more drag: unlearned, it lags its plan more than
     A does (pass 0 of the formation above: up to 0.9 m apart from plan), so the pair closes
-    in below the 5.5 m minimum."""
-    path = _formation(tmp_path, 5.5, {}, {"simulator": {"overrides": DRAGGY}}, axis="north")
+    in below the 5.9 m minimum within the first seconds, long before either could finish."""
+    path = _formation(tmp_path, 5.9, {}, {"simulator": {"overrides": DRAGGY}}, axis="north")
     r = _fly(tmp_path, path, 1)
     assert r.exit_code == 1
     (p,) = r.passes
     assert {e.kind for e in p.ends.values()} == {"separation"}
     reason = p.ends["A"].reason
-    assert "apart" in reason and "formation.min_separation_m 5.5 m" in reason
+    assert "apart" in reason and "formation.min_separation_m 5.9 m" in reason
+    when = re.search(r"apart at t ([0-9.]+) s", reason)
+    assert when is not None and float(when.group(1)) < 5.0, reason  # of a 10 s pass
     assert "A and B" in reason or "B and A" in reason
     for name in ("A", "B"):
         log = r.members[name].passes[0].log

@@ -53,6 +53,22 @@ def test_in_flight_each_fix_is_compared_with_the_others_carried_to_its_time() ->
     assert far.on_position("B", 100, (0.0, 0.5, 0.0), (0.0, 0.0, 0.0)) is None
 
 
+def test_a_member_far_ahead_in_pass_time_is_compared_at_the_same_time_from_its_track() -> None:
+    """In lockstep one member's simulator can run seconds of pass time ahead of another's:
+    the one behind is compared with where the one ahead was at its own time."""
+    w = SeparationWatch(3.0, 0.01)
+    for k in range(0, 1001, 10):  # A flies east at 1 m/s, 10 s ahead of B
+        assert w.on_position("A", k, (0.0, k / 100.0, -10.0), (0.0, 1.0, 0.0)) is None
+    # B, 4 m north of A's track at the same times: never too close, though A's latest
+    # fix (10 m east) is far from B's first
+    for k in range(0, 501, 10):
+        assert w.on_position("B", k, (4.0, k / 100.0, -10.0), (0.0, 1.0, 0.0)) is None
+    assert w.closest == pytest.approx(4.0)
+    # at 5.1 s B turns towards where A was at that time
+    why = w.on_position("B", 510, (2.5, 5.1, -10.0), (0.0, 1.0, 0.0))
+    assert why is not None and "B and A 2.50 m apart at t 5.10 s" in why
+
+
 def test_the_formation_error_is_each_pairs_relative_position_against_the_plan() -> None:
     n = 200
     plan_a = np.zeros((n, 3))

@@ -3,6 +3,7 @@ with the file, the line and, for a field, the column and the field's name."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from collections.abc import Callable
@@ -186,9 +187,11 @@ def test_a_mavlink2_client_set_up_after_mavutil_loaded_does_not_break_parsing(
         " MissionLimits.unchecked(89.0))\n"
         "print(m.n, os.environ['MAVLINK20'], mavutil.mavlink.WIRE_PROTOCOL_VERSION)\n"
     )
+    env = {k: v for k, v in os.environ.items() if k != "MAVLINK20"}  # mavutil loads MAVLink 1
     done = subprocess.run(
-        [sys.executable, "-c", script], check=False, capture_output=True, text=True, cwd=REPO
-    )
+        [sys.executable, "-c", script], check=False, capture_output=True, text=True, cwd=REPO,
+        env=env,
+    )  # fmt: skip
     assert done.returncode == 0, done.stderr[-2000:]
     n, env, wire = done.stdout.split()
     assert int(n) > 1000 and (env, wire) == ("1", "1.0")  # the variable is put back
