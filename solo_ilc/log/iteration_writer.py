@@ -4,12 +4,13 @@ At creation the file gets its metadata (pass, config, mission, learning, vehicle
 attachments (the feedforward flown, the reference, the mission file), and is fsynced: a
 crash after that point still leaves a file that says what was flown. Records then go
 into the current chunk; every ``flush_interval`` seconds of the caller's clock the chunk
-is closed, written and fsynced, so a crash loses at most that much. ``close`` writes the
+is closed and written (a killed process loses at most that much) and fsynced by a thread
+of its own (``background_sync``: a power cut, at most one interval more). ``close`` writes the
 outcome and the summary section (viewers refuse files without it) and must run in a
 ``finally`` (or use the writer as a context manager).
 
-Record after sending the target: a flush (zstd of about a second of data, an fsync) can
-happen inside any record call.
+Record after sending the target: a flush (zstd of about a second of data) can happen
+inside any record call.
 
 Times: ``now`` is the caller's clock in seconds, written as MCAP log time in ns; the pass
 runner uses vehicle time (time_boot_ms / 1000), which keeps lockstep runs plottable.
@@ -43,6 +44,7 @@ from solo_ilc import __version__
 from solo_ilc.control.ilsmc import LawSample
 from solo_ilc.control.iteration import IlsmcLearner
 from solo_ilc.log import foxglove, names
+from solo_ilc.log.background_sync import BackgroundSync
 from solo_ilc.log.feedforward import Feedforward, check_fits
 from solo_ilc.log.json_records import dumps, mavlink_json
 from solo_ilc.log.learning_record import learning_mapping
@@ -234,6 +236,7 @@ class IterationLogWriter:
                 planned = foxglove.poses_in_frame(now, mission.position.tolist())
                 self._write(self._wk[names.TOPIC_PATH_PLANNED], dumps(planned), now)
             self._sync()
+            self._syncer = BackgroundSync(self._file.fileno())
         except BaseException:
             # Created a moment ago by us, exclusively: a half-made preamble is not a log.
             self._file.close()
@@ -435,7 +438,8 @@ class IterationLogWriter:
         if now - self._last_flush < self.flush_interval:
             return False
         self._mcap.flush()  # type: ignore[no-untyped-call]
-        self._sync()
+        self._file.flush()  # in the kernel: a killed process loses nothing before this
+        self._syncer.request()  # on the disk soon, without stalling the pass (a thread's)
         self._last_flush = now
         return True
 
@@ -476,9 +480,12 @@ class IterationLogWriter:
                 ),
             )
             self._mcap.finish()  # type: ignore[no-untyped-call]
-            self._sync()
+            self._file.flush()
         finally:
-            self._file.close()
+            try:
+                self._syncer.close()  # the end synced here, before the file is closed
+            finally:
+                self._file.close()
 
     def __enter__(self) -> IterationLogWriter:
         return self
