@@ -5,8 +5,9 @@ together, and the head start one vehicle's learning gives another.
   updates), three members that differ (B heavier in inertia and draggier, C a softer tune):
   each member's path RMS and the formation's error, pass 0 against pass 9 (the baseline in
   the same run);
-- ATTITUDE -> SET_ATTITUDE_TARGET latency p99 per member with three vehicles in one service,
-  against one vehicle flying the same mission alone in the same run;
+- ATTITUDE -> SET_ATTITUDE_TARGET latency p99 per member with three vehicles in one service
+  (the median of its passes' p99, the worst pass beside it), against one vehicle flying the
+  same mission alone for three passes in the same run;
 - warm start: B's vehicle flown again, alone, seeded from A's run, against B's own cold
   start in the formation: first-pass path RMS and ITAE, and the passes the seeded vehicle
   needs to reach the cold one's pass-9 path RMS.
@@ -17,6 +18,7 @@ from __future__ import annotations
 import asyncio
 import io
 import math
+import statistics
 import tempfile
 from pathlib import Path
 
@@ -76,8 +78,10 @@ def _itae(p: PassReport) -> float:
     return p.itae["roll"] + p.itae["pitch"]
 
 
-def _p99(passes: list[PassReport]) -> float:
-    return max(p.latency_ms["p99"] for p in passes if p.latency_ms is not None)
+def _p99(passes: list[PassReport]) -> tuple[float, float]:
+    """The median over the passes of each pass's p99, and the worst pass's."""
+    each = sorted(p.latency_ms["p99"] for p in passes if p.latency_ms is not None)
+    return float(statistics.median(each)), each[-1]
 
 
 def _learning_rows(f: FormationReport, last: int) -> list[BenchRow]:
@@ -107,12 +111,14 @@ def section(options: BenchOptions) -> list[BenchRow]:
         d = Path(tmp)
         f = _formation(d / "formation", passes)
         rows += _learning_rows(f, last)
-        alone = _single(d / "alone", 1, "nominal", None)
-        base = _p99(alone.passes)
+        alone = _single(d / "alone", 3, "nominal", None)
+        base, _ = _p99(alone.passes)
         for name, r in f.members.items():
+            p99, worst = _p99(r.passes)
             rows.append(BenchRow(
-                "formation", f"member {name}: ATTITUDE -> target p99, 3 vehicles",
-                _p99(r.passes), "ms", base, "one vehicle alone", target=LATENCY_P99_TARGET_MS,
+                "formation", f"member {name}: ATTITUDE -> target p99, 3 vehicles", p99, "ms",
+                base, "one vehicle alone", target=LATENCY_P99_TARGET_MS,
+                note=f"median of its passes' p99; worst pass {worst:.3g} ms",
             ))  # fmt: skip
         b_scenario = d / "formation" / "vehicle-B" / "scenario.yaml"
         b_home = yaml.safe_load(b_scenario.read_text())
