@@ -110,6 +110,7 @@ arducopter:                   # learning over ArduCopter's own loop: overrides o
   excitation_lean_deg: 4.0    # the identification multisine flown before the first pass
   excitation_yaw_deg: 2.0
   excitation_s: 20.0
+  predict_delay: true         # aim targets at the sample they reach the vehicle (a late link)
 
 path:                         # learning a waypoint mission's flown path (fly.learn_path)
   # Between passes, a correction to the planned acceleration (roll and pitch re-derived by

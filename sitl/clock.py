@@ -5,7 +5,9 @@ time_boot_ms of sample k, if a client is answering: one has sent a keyed target 
 time_boot_ms) in the last second of vehicle time, has not missed its last deadline, and
 has not ended its pass (ILC_PASS -1). Otherwise it waits only until any message arrives,
 or for the short idle bound, so an idle client still sees time pass. A sample that was
-dropped or delayed on its way out is not waited for: no client can have answered it.
+dropped on its way out is not waited for: no client can have answered it. One delayed on
+its way out is waited for when it is delivered (``sitl.simulation``), unless a newer one
+overtook it: the client answers it in no vehicle time, as it does an undelayed one.
 Until some client has sent its first message, time stands still (for a few seconds of
 wall time at most): a run is the same however late its client connects, which is what
 makes a seeded lockstep run repeatable.

@@ -3,7 +3,9 @@
 Each frame's fate (drop, corruption, delay, jitter, reordering, duplication) is a hash of
 the seed, the direction, the link and the frame's position in that link's stream, so a
 lockstep run with the same seed and the same client suffers exactly the same faults. A
-reordered frame is held back ``reorder_ms`` so the ones behind it overtake. Delays are in
+reordered frame is held back ``reorder_ms`` so the ones behind it overtake. A ``latency``
+(a Wi-Fi link) is a function of the time a frame is sent, not of the frame: it wanders and
+stalls, and no frame is due before the one sent ahead of it on its link. Delays are in
 vehicle time: speed-up and lockstep scale them with everything else. Inbound corruption
 flips a byte of a received chunk before it is parsed, so the vehicle's own parser meets it.
 """
@@ -28,6 +30,8 @@ _PURPOSES = {
     "jitter": 4,
     "reorder": 5,
     "duplicate": 6,
+    "latency": 7,
+    "burst": 8,
 }
 
 
@@ -64,6 +68,7 @@ class LinkFaults(Generic[T]):
         self.counts: Counter[str] = Counter()
         self._position: Counter[int] = Counter()
         self._schedule: _Schedule[T] = _Schedule()
+        self._last_due: Counter[int] = Counter()  # per link, for an in-order latency
 
     def _uniform(self, link: int, position: int, purpose: str) -> float:
         key = _KEY.pack(self.seed, self.direction, link, position, _PURPOSES[purpose])
@@ -111,6 +116,8 @@ class LinkFaults(Generic[T]):
             self.counts["corrupted"] += 1
             item = flip_byte(bytes(item), u(link, pos, "corrupt_at"))  # type: ignore[assignment]
         delay = cfg.delay_ms + cfg.jitter_ms * u(link, pos, "jitter")
+        if cfg.latency is not None:
+            delay += self.latency_ms(link, now_us)
         if cfg.reorder_pct and u(link, pos, "reorder") * 100.0 < cfg.reorder_pct:
             self.counts["reordered"] += 1
             delay += cfg.reorder_ms
@@ -122,9 +129,28 @@ class LinkFaults(Generic[T]):
             return [item] * copies
         self.counts["delayed"] += 1
         due = now_us + int(delay * 1000.0)
+        if cfg.latency is not None:  # in order: never before the frame ahead of it
+            due = max(due, self._last_due[link])
+            self._last_due[link] = due
         for _ in range(copies):
             self._schedule.push(due, link, item)
         return []
+
+    def latency_ms(self, link: int, now_us: int) -> float:
+        """The in-order latency of a frame sent at ``now_us``: between the values of this
+        slot and the next (a slot is ``change_s``), plus what is left of a stall."""
+        lat = self.cfg.latency
+        assert lat is not None
+        slot_us = lat.change_s * 1e6
+        i = int(now_us // slot_us)
+        into = now_us / slot_us - i
+        a, b = self._uniform(link, i, "latency"), self._uniform(link, i + 1, "latency")
+        ms = lat.min_ms + (lat.max_ms - lat.min_ms) * (a + (b - a) * into)
+        stalled_ms = lat.burst_ms - into * lat.change_s * 1000.0
+        if stalled_ms > 0 and self._uniform(link, i, "burst") * 100.0 < lat.burst_pct:
+            self.counts["stalled"] += 1
+            ms += stalled_ms
+        return ms
 
     def corrupt_chunk(self, link: int, data: bytes) -> bytes:
         """Inbound corruption of a received chunk, before parsing."""

@@ -112,6 +112,27 @@ class BlackoutConfig:
 
 
 @dataclass(frozen=True)
+class LatencyConfig:
+    """A latency that varies with time, frames kept in order: a Wi-Fi link (a Solo's
+    ground link is UDP through the controller's Wi-Fi). It wanders between ``min_ms`` and
+    ``max_ms``, heading linearly for a new value every ``change_s``; a stall
+    (retransmissions) starts a slot with ``burst_pct`` chance and holds every frame until
+    ``burst_ms`` into it, after which they come together, in order."""
+
+    min_ms: float = field(default=5.0, metadata=spec(ge=0, le=10000))
+    max_ms: float = field(default=40.0, metadata=spec(ge=0, le=10000))
+    change_s: float = field(default=0.2, metadata=spec(gt=0, le=60, doc="s per new value"))
+    burst_pct: float = field(default=0.0, metadata=spec(ge=0, le=100, doc="per change_s"))
+    burst_ms: float = field(default=30.0, metadata=spec(gt=0, le=10000))
+
+    def __post_init__(self) -> None:
+        if self.max_ms < self.min_ms:
+            raise ValueError("max_ms: must be at least min_ms")
+        if self.burst_ms > 1000.0 * self.change_s:
+            raise ValueError("burst_ms: a stall must fit in its change_s slot")
+
+
+@dataclass(frozen=True)
 class FaultConfig:
     """Link faults, decided per frame from the seed (see sitl.faults)."""
 
@@ -129,18 +150,31 @@ class FaultConfig:
         default=(), metadata=spec(doc="message names affected; empty = all")
     )
     blackout: BlackoutConfig | None = None
+    # in order, varying with time (Wi-Fi), beside the independent per-frame delay_ms + jitter
+    latency: LatencyConfig | None = None
+
+    def __post_init__(self) -> None:
+        if self.latency is not None and (self.jitter_ms or self.reorder_pct):
+            raise ValueError(
+                "latency: keeps frames in order; jitter_ms and reorder_pct (which reorder "
+                "them) must be 0 beside it"
+            )
 
     @property
     def active(self) -> bool:
-        return self.blackout is not None or any(
-            v > 0
-            for v in (
-                self.drop_pct,
-                self.delay_ms,
-                self.jitter_ms,
-                self.duplicate_pct,
-                self.reorder_pct,
-                self.corrupt_pct,
+        return (
+            self.blackout is not None
+            or self.latency is not None
+            or any(
+                v > 0
+                for v in (
+                    self.drop_pct,
+                    self.delay_ms,
+                    self.jitter_ms,
+                    self.duplicate_pct,
+                    self.reorder_pct,
+                    self.corrupt_pct,
+                )
             )
         )
 

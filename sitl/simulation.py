@@ -146,6 +146,12 @@ class Simulation:
         self._closed_counts: Counter[str] = Counter()
         self._sample_ms: int | None = None
         self._sample_delivered = False
+        # A delayed ATTITUDE is a sample the client first sees when it is delivered: the
+        # lockstep waits for its answer then (the client thinks in no vehicle time), as it
+        # waits for an undelayed one's at once. id(frame) -> its time_boot_ms while held.
+        self._held_samples: dict[int, int] = {}
+        self._late_sample_ms: int | None = None  # a held sample delivered in this tick
+        self._newest_delivered_ms = -1
         self._next_frame_us = 0
         self._last_mode = self.vehicle.mode.number
         self._last_armed = False
@@ -202,14 +208,20 @@ class Simulation:
         v = self.vehicle
         v.sense()
         self._sample_delivered = False
+        self._late_sample_ms = None
         sample = self.face.publish(v.time_us)
         self._deliver_due()
         self._flush()
         self._watch_state()
+        late = self._late_sample_ms
         if sample:
-            self._sample_ms = v.time_us // 1000
             self._next_frame_us = v.time_us + FRAME_US
+        if sample and (self._sample_delivered or late is None):
+            self._sample_ms = v.time_us // 1000
             return self.lockstep.begin(self._sample_ms, self._sample_delivered, v.time_us)
+        if late is not None:  # the newest sample the client has now is a held one
+            self._sample_ms = late
+            return self.lockstep.begin(late, True, v.time_us)
         if v.time_us >= self._next_frame_us:
             self._next_frame_us = v.time_us + FRAME_US
             # between samples of a slow stream a client that is not answering (yet) still
@@ -285,6 +297,10 @@ class Simulation:
             for link, frame in self.faults_out.due(now):
                 if link in self.codecs:
                     self._output.append((link, frame))
+                ms = self._held_samples.pop(id(frame), None)
+                if ms is not None and ms > self._newest_delivered_ms:  # not overtaken
+                    self._newest_delivered_ms = ms
+                    self._late_sample_ms = ms
 
     def _flush(self) -> None:
         items = self.face.outbox.take()
@@ -303,14 +319,18 @@ class Simulation:
                     continue
                 frame = codec.encode(msg)
                 if faults.enabled:
+                    held = faults.pending
                     sent = faults.apply(link, msg.get_type(), frame, now, pass_time, corrupt=True)
                     out.extend((link, f) for f in sent)
                     delivered = bool(sent)
+                    if msg_id == _ATTITUDE and faults.pending > held:
+                        self._held_samples[id(frame)] = msg.time_boot_ms
                 else:
                     out.append((link, frame))
                     delivered = True
                 if msg_id == _ATTITUDE and delivered:
                     self._sample_delivered = True
+                    self._newest_delivered_ms = max(self._newest_delivered_ms, msg.time_boot_ms)
 
     def take_output(self) -> list[tuple[int, bytes]]:
         out, self._output = self._output, []

@@ -19,6 +19,7 @@ it and was held until sample k + 1, as the simulator's lockstep and the pass run
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -278,6 +279,8 @@ class AxisFit:
     one_step_nrmse: float  # of the second-order model's own fit (angular acceleration)
     instant_gain: float  # 1/s^2
     dc_gain: float  # the loop model's x1 per unit target at rest (1 for a loop with I)
+    # '' identified from the record; else why not, and the fit is the fallback's
+    not_identified: str = ""
 
 
 @dataclass(frozen=True)
@@ -375,6 +378,8 @@ def identify_loop(
     max_inconsistency: float = 0.05,
     min_trusted_hz: float = 2.0,
     min_excitation: float = math.radians(0.1),
+    required: tuple[bool, bool, bool] = (True, True, True),
+    fallback: LoopIdentification | None = None,
 ) -> LoopIdentification:
     """Fit the loop from measured targets, angles and rates on the control grid.
 
@@ -397,7 +402,10 @@ def identify_loop(
     when G comes out non-positive, when the fitted loop is unstable, when a held-out
     NRMSE exceeds ``max_nrmse``, or when the model is trusted below ``min_trusted_hz``
     (the data do not excite the loop: a single sine predicts itself perfectly and says
-    nothing about the rest).
+    nothing about the rest). An axis not ``required`` that fails any of these per-axis
+    checks is not refused: it takes ``fallback``'s fit and loop (a model of the same loop
+    from elsewhere, e.g. the vehicle's parameters), marked ``not_identified`` with the
+    reason; without a fallback it is refused like the others.
     """
     u_hat, x1, x2 = (np.asarray(a, dtype=np.float64) for a in (u_hat, x1, x2))
     n = u_hat.shape[0]
@@ -422,12 +430,6 @@ def identify_loop(
     yo = np.where(ok[:, None], wrap_pi_array(np.where(ok[:, None], x1, hover) - hover), 0.0)
     x2z = np.where(ok[:, None], x2, 0.0)
     rms = np.sqrt(np.mean(uo[ok] ** 2, axis=0))
-    for i in range(3):
-        if not rms[i] >= min_excitation:
-            raise IdentificationError(
-                f"{AXES[i]}: target RMS about hover {math.degrees(rms[i]):.3f} deg < "
-                f"{math.degrees(min_excitation):.3f} deg: no excitation to identify from"
-            )
     # rows k whose lags back to k - order + 1 and whose successor k + 1 are measured
     lag_ok = ok.copy()
     for i in range(1, order):
@@ -449,10 +451,14 @@ def identify_loop(
     pairs = np.flatnonzero(ok[:-1] & ok[1:])
     grid = np.linspace(0.0, 0.5, 257)  # cycles per sample, to Nyquist
     z = np.exp(2j * math.pi * grid)
-    fits: list[AxisFit] = []
-    loops: list[AxisLoop] = []
-    for i in range(3):
+
+    def fit_axis(i: int) -> tuple[AxisFit, AxisLoop]:
         name = AXES[i]
+        if not rms[i] >= min_excitation:
+            raise IdentificationError(
+                f"{name}: target RMS about hover {math.degrees(rms[i]):.3f} deg < "
+                f"{math.degrees(min_excitation):.3f} deg: no excitation to identify from"
+            )
         y = np.stack([yo[:, i], x2z[:, i]], axis=1)
         u = uo[:, i]
         g, a, one_step = _second_order(y, u, pairs, dt)
@@ -490,7 +496,7 @@ def identify_loop(
             )
         wn = math.sqrt(g)
         dc = float(loop.response(np.array([1.0 + 0j]))[0, 0].real)
-        fits.append(
+        return (
             AxisFit(
                 name,
                 wn,
@@ -503,8 +509,21 @@ def identify_loop(
                 one_step,
                 float(loop.b[1]) / dt,
                 dc,
-            )
+            ),
+            loop,
         )
+
+    fits: list[AxisFit] = []
+    loops: list[AxisLoop] = []
+    for i in range(3):
+        try:
+            fit, loop = fit_axis(i)
+        except IdentificationError as exc:
+            if required[i] or fallback is None:
+                raise
+            fit = dataclasses.replace(fallback.axes[i], not_identified=str(exc))
+            loop = fallback.loop.axes[i]
+        fits.append(fit)
         loops.append(loop)
     return LoopIdentification(
         dt=dt,

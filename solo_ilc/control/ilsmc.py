@@ -183,15 +183,22 @@ class IlsmcLaw:
     def n(self) -> int:
         return self.reference.n
 
-    def step(self, k: int, x1: Vec3, x2: Vec3) -> LawSample:
-        """The target for sample k from the measured angles x1 and rates x2."""
+    def step(self, k: int, x1: Vec3, x2: Vec3, ahead: int = 0) -> LawSample:
+        """The target for sample k from the measured angles x1 and rates x2. ``ahead``:
+        the target will reach the vehicle that many samples late (a late link, measured):
+        it is the one for sample k + ahead, from the state predicted there (x1 + ahead dt
+        x2), so that the reference and u_ilc(i) meet the vehicle at sample i."""
         if not 0 <= k < self.n:
             raise IndexError(f"sample {k} outside the pass (0 .. {self.n - 1})")
         for v in (*x1, *x2):
             if not math.isfinite(v):
                 raise NonFiniteInputError(f"non-finite state at sample {k}: x1={x1}, x2={x2}")
         c, mu = self.gains.c, self.gains.mu
-        x1d, x2d, ad, uilc = self._x1d[k], self._x2d[k], self._ad[k], self._uilc[k]
+        i = min(k + ahead, self.n - 1)
+        if i != k:
+            h = (i - k) * self.reference.dt
+            x1 = (x1[0] + h * x2[0], x1[1] + h * x2[1], x1[2] + h * x2[2])
+        x1d, x2d, ad, uilc = self._x1d[i], self._x2d[i], self._ad[i], self._uilc[i]
         af = self.model.free_accel(x2, self.memory)
         g = self._g
         lim = self.lean_limit
@@ -246,4 +253,43 @@ class IlsmcLaw:
             u_hat=(uh[0], uh[1], uh[2]),
             e_hat=e_hat3,
             saturated=saturated,
+        )
+
+
+class ReferenceLaw:
+    """u_hat(k) = x_d(k): the reference itself as the inner loop's target, no model
+    inversion, no learned term (what the vehicle's own attitude loop does alone, the
+    baseline ``fly --baseline-pass`` flies). e1, e2 and sigma are recorded as for a pass so
+    its log reads like one; the lean limit clamps the target as the pass law does."""
+
+    def __init__(self, reference: Reference, c: Vec3, lean_limit: float = math.inf) -> None:
+        self.reference = reference
+        self.c = c
+        self.lean_limit = lean_limit
+        self._x1d: list[list[float]] = reference.x1d.tolist()
+        self._x2d: list[list[float]] = reference.x2d.tolist()
+
+    def step(self, k: int, x1: Vec3, x2: Vec3, ahead: int = 0) -> LawSample:
+        """``ahead`` is ignored: the vehicle alone gets the reference when it gets it."""
+        if not 0 <= k < self.reference.n:
+            raise IndexError(f"sample {k} outside the pass (0 .. {self.reference.n - 1})")
+        for v in (*x1, *x2):
+            if not math.isfinite(v):
+                raise NonFiniteInputError(f"non-finite state at sample {k}: x1={x1}, x2={x2}")
+        x1d, x2d, lim, c = self._x1d[k], self._x2d[k], self.lean_limit, self.c
+        e1: Vec3 = (wrap_pi(x1[0] - x1d[0]), wrap_pi(x1[1] - x1d[1]), wrap_pi(x1[2] - x1d[2]))
+        e2: Vec3 = (x2[0] - x2d[0], x2[1] - x2d[1], x2[2] - x2d[2])
+        sigma: Vec3 = (e2[0] + c[0] * e1[0], e2[1] + c[1] * e1[1], e2[2] + c[2] * e1[2])
+        u: Vec3 = (min(lim, max(-lim, x1d[0])), min(lim, max(-lim, x1d[1])), wrap_pi(x1d[2]))
+        return LawSample(
+            k=k,
+            e1=e1,
+            e2=e2,
+            sigma=sigma,
+            S_prev=None,
+            u_eq=u,
+            u_ilc=(0.0, 0.0, 0.0),
+            u_hat=u,
+            e_hat=(wrap_pi(u[0] - x1[0]), wrap_pi(u[1] - x1[1]), wrap_pi(u[2] - x1[2])),
+            saturated=u[0] != x1d[0] or u[1] != x1d[1],
         )

@@ -65,9 +65,14 @@ class IlsmcLearner:
         )
 
     def next_feedforward(
-        self, x1: FloatArray, x2: FloatArray, valid: BoolArray | None = None
+        self,
+        x1: FloatArray,
+        x2: FloatArray,
+        valid: BoolArray | None = None,
+        delay: NDArray[np.int64] | None = None,
     ) -> tuple[FloatArray, FloatArray]:
-        """(u_ilc_{j+1}, S_j) from pass j's measured angles and rates; pure, no state change."""
+        """(u_ilc_{j+1}, S_j) from pass j's measured angles and rates (and the samples each
+        target reached the vehicle late, ``applied.delay_samples``); pure, no state change."""
         S = sliding_dynamics_from_states(x1, x2, self.reference, self.gains, valid, self.rates)
         dt = self.reference.dt
         cutoff = self.qfilter_hz if self.axis_qfilter_hz is None else self.axis_qfilter_hz
@@ -82,6 +87,7 @@ class IlsmcLearner:
             learn_axes=self.learn_axes,
             qfilter=q,
             qfilter_edges=self.qfilter_edges,
+            delay=delay,
         )
         return nxt, S
 

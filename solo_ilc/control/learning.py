@@ -56,6 +56,7 @@ def learning_update(
     learn_axes: tuple[bool, bool, bool] = (True, True, True),
     qfilter: tuple[float | AxisCutoffs, float] | None = None,
     qfilter_edges: QEdges = "odd",
+    delay: NDArray[np.int64] | None = None,
 ) -> FloatArray:
     """u_ilc_{j+1} from u_ilc_j and the pass's S_j, eq. (60).
 
@@ -65,7 +66,9 @@ def learning_update(
     ``learn_axes`` freezes axes whose reference carries no signal. ``qfilter`` =
     (cutoff Hz, dt) applies a zero-phase low-pass Q to the result, u_{j+1} = Q(u_j + L S_j);
     the cutoff may be given per axis (None: that axis unfiltered); ``qfilter_edges`` says
-    how it treats the pass's ends (module docstring).
+    how it treats the pass's ends (module docstring). ``delay`` (n,): samples past k at which
+    u(k) reached the vehicle (``applied.learning_offsets``; negative: early): u(k) learns
+    from S(k + lead + delay[k]), where what it did shows.
     """
     if u_ilc.shape != S.shape or u_ilc.ndim != 2 or u_ilc.shape[1] != 3:
         raise ValueError(f"u_ilc {u_ilc.shape} and S {S.shape} must both be (N, 3)")
@@ -75,10 +78,12 @@ def learning_update(
         raise ValueError("u_ilc contains non-finite values")
     n = S.shape[0]
     step = np.zeros_like(S)
-    body = step[: n - lead]
     scale = -np.asarray(lam, dtype=np.float64) / np.asarray(gain, dtype=np.float64)
-    np.multiply(S[lead:], scale, out=body)
-    body[~np.isfinite(body)] = 0.0
+    at = np.arange(n) + lead + (0 if delay is None else delay)
+    at = np.maximum(at, 0)  # a target that came early learns from its own sample
+    inside = at < n
+    step[inside] = S[at[inside]] * scale
+    step[~np.isfinite(step)] = 0.0
     step[:, ~np.asarray(learn_axes, dtype=np.bool_)] = 0.0
     if qfilter is not None and qfilter_edges == "tapered":
         cutoff, dt = qfilter

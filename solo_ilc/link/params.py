@@ -30,6 +30,16 @@ ATTITUDE_LOOP_PARAMS: tuple[str, ...] = (
     "GUID_TIMEOUT",
     "GUID_OPTIONS",
 )
+# The rest of ArduCopter's cascade (replay.param_model): the identification's step caps
+# and the model a held axis falls back on; read where present.
+LOOP_MODEL_PARAMS: tuple[str, ...] = (
+    *(f"ATC_RAT_{axis}_{term}" for axis in ("RLL", "PIT", "YAW")
+      for term in ("IMAX", "FF", "FLTT", "FLTE", "FLTD")),
+    *(f"ATC_{kind}_{axis}_MAX" for kind in ("ACCEL", "RATE") for axis in "RPY"),
+    "ATC_RATE_FF_ENAB",
+    "SCHED_LOOP_RATE",
+    "FRAME",
+)  # fmt: skip
 # The bundled simulator's own settings; a real vehicle has none of them.
 SIM_PARAMS: tuple[str, ...] = (
     "SIM_INNER_LOOP",

@@ -521,6 +521,11 @@ class LinkSession:
         ts, tc = self.target
         return attitude_target_fields(int(time_boot_ms), roll, pitch, yaw, thrust, ts, tc)
 
+    def timesync(self, ts1: int, now: float) -> Frame:
+        """A TIMESYNC request (tc1 0): the vehicle answers with its time in tc1, ts1 echoed."""
+        self._wall = now
+        return self._send("TIMESYNC", {"tc1": 0, "ts1": ts1})
+
     def pass_marker(self, time_boot_ms: int, value: int, now: float) -> Frame:
         self._wall = now
         return self._send("NAMED_VALUE_INT", pass_marker_fields(time_boot_ms, value))

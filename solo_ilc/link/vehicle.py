@@ -46,13 +46,13 @@ from solo_ilc.link.events import (
     OperationFinished,
     TimerFired,
 )
-from solo_ilc.link.params import ATTITUDE_LOOP_PARAMS, SIM_PARAMS
+from solo_ilc.link.params import ATTITUDE_LOOP_PARAMS, LOOP_MODEL_PARAMS, SIM_PARAMS
 from solo_ilc.link.session import LinkSession
 from solo_ilc.link.signing import SigningSetup, load_key_file
 from solo_ilc.link.streams import RateReport, RateRequest, message_id
 from solo_ilc.link.targets import TargetLimits
 from solo_ilc.link.telemetry import AttitudeSample, GlobalPositionSample, LocalPositionSample
-from solo_ilc.link.transports import Address, Transport, open_transport
+from solo_ilc.link.transports import Address, StreamTransport, Transport, open_transport
 from solo_ilc.link.vehicle_status import VehicleIdentity, VehicleStatus
 
 AttitudeCallback = Callable[[AttitudeSample], None]
@@ -257,6 +257,11 @@ class Vehicle:
     def _flush(self) -> None:
         out = self.session.take_outgoing()
         if out and self.transport is not None:
+            if isinstance(self.transport, StreamTransport):
+                # a byte stream has no frame boundaries: one write, so what was sent
+                # together (a target and its probe) is read together
+                self.transport.write(b"".join(out))
+                return
             for raw in out:
                 self.transport.write(raw)
 
@@ -370,7 +375,7 @@ class Vehicle:
 
         ``lean_limit`` (rad) can only tighten ANGLE_MAX.
         """
-        optional = SIM_PARAMS if include_sim else ()
+        optional = LOOP_MODEL_PARAMS + (SIM_PARAMS if include_sim else ())
         params = await self.read_params(ATTITUDE_LOOP_PARAMS, optional)
         self.session.set_target_limits(TargetLimits.from_params(params, lean_limit=lean_limit))
         return params
@@ -470,13 +475,25 @@ class Vehicle:
     # -- setpoints ----------------------------------------------------------------------
 
     def send_attitude_target(
-        self, time_boot_ms: int, roll: float, pitch: float, yaw: float, thrust: float
+        self,
+        time_boot_ms: int,
+        roll: float,
+        pitch: float,
+        yaw: float,
+        thrust: float,
+        *,
+        probe: bool = False,
     ) -> Frame:
-        """Guarded SET_ATTITUDE_TARGET, written now; raises TargetRefusedError and sends nothing."""
+        """Guarded SET_ATTITUDE_TARGET, written now; raises TargetRefusedError and sends
+        nothing. ``probe``: a TIMESYNC keyed to the sample (ts1 = its time_boot_ms in ns)
+        follows in the same write, so the vehicle reads both at once and its answer (tc1,
+        its clock when the request came) is when the target reached it
+        (``IterationLog.applied_delay_ms``)."""
         self._check_open()
-        frame = self.session.attitude_target(
-            time_boot_ms, roll, pitch, yaw, thrust, time.monotonic()
-        )
+        now = time.monotonic()
+        frame = self.session.attitude_target(time_boot_ms, roll, pitch, yaw, thrust, now)
+        if probe:
+            self.session.timesync(time_boot_ms * 1_000_000, now)
         self._flush()
         return frame
 

@@ -41,13 +41,14 @@ from numpy.typing import NDArray
 from pymavlink.dialects.v20 import ardupilotmega
 
 from solo_ilc.configio import ConfigError
+from solo_ilc.control.applied import delay_samples, learning_offsets
 from solo_ilc.control.iteration import IlsmcLearner
 from solo_ilc.control.reference import Reference
 from solo_ilc.log import names
 from solo_ilc.log.feedforward import Feedforward
 from solo_ilc.log.learning_record import learner_from_mapping
 from solo_ilc.log.npz import npz_arrays
-from solo_ilc.log.schemas import PATH_FIELDS, SAMPLE_FIELDS
+from solo_ilc.log.schemas import PATH_FIELDS, SAMPLE_FIELDS, SAMPLE_OPTIONAL
 from solo_ilc.mission.mission_reference import StartState, reference_digest
 
 FloatArray = NDArray[np.float64]
@@ -102,6 +103,7 @@ class Samples:
     saturated: BoolArray
     thrust: FloatArray
     climb_rate: FloatArray
+    ahead: IntArray  # the target was sample k + ahead's (0 in logs from before)
 
     def __len__(self) -> int:
         return int(self.k.shape[0])
@@ -181,6 +183,12 @@ class IterationLog:
         return int(self.meta(names.META_PASS)["iteration"])
 
     @property
+    def baseline(self) -> bool:
+        """The reference flown straight as the target (``fly --baseline-pass``), not a pass
+        of the learning chain; a log from before baselines is a pass."""
+        return bool(self.meta(names.META_PASS).get("baseline", False))
+
+    @property
     def outcome(self) -> dict[str, Any] | None:
         """{"outcome": "completed"|"aborted", "reason", ...}; None if the file was cut
         before the writer could say (treat as aborted)."""
@@ -234,6 +242,40 @@ class IterationLog:
         valid = np.zeros(n, dtype=np.bool_)
         x1[k], x2[k], valid[k] = self.samples.x1, self.samples.x2, True
         return x1, x2, valid
+
+    def applied_delay_ms(self) -> FloatArray:
+        """(n,) vehicle ms from each sample to its target's arrival, from the vehicle's
+        answers (tc1) to the TIMESYNC sent after each target (ts1 = the sample's
+        time_boot_ms in ns) among the frames received; NaN where none came (a log from
+        before the probes: NaN throughout)."""
+        n = self.reference()[0].n
+        out = np.full(n, np.nan)
+        s = self.samples
+        if len(s.k) == 0:
+            return out
+        dt_ms = float(self.meta(names.META_MISSION)["dt"]) * 1000.0
+        t0 = float(s.time_boot_ms[0]) - float(s.k[0]) * dt_ms
+        answered = set(s.k.tolist())
+        probes = [f for f in self.raw if f.direction == "in" and _msgid(f.data) == _TIMESYNC]
+        for m in parse_raw_frames(probes):
+            if m.get_type() != "TIMESYNC" or not m.tc1 or m.ts1 % 1_000_000:
+                continue
+            tb = m.ts1 // 1_000_000
+            k = round((tb - t0) / dt_ms)
+            if k in answered:
+                out[k] = m.tc1 / 1e6 - tb
+        return out
+
+    def learning_delay(self) -> IntArray:
+        """(n,) the ``delay`` of ``learner().next_feedforward``: per index of u_ilc, the
+        samples past it at which it reached the vehicle (``control.applied``), from the
+        samples' ``ahead`` and the vehicle's TIMESYNC answers; zero in older logs."""
+        _, _, valid = self.pass_grid()
+        n = valid.shape[0]
+        ahead = np.zeros(n, np.int64)
+        ahead[self.samples.k] = self.samples.ahead
+        dt = float(self.meta(names.META_MISSION)["dt"])
+        return learning_offsets(ahead, delay_samples(self.applied_delay_ms(), valid, dt), valid)
 
     def planned_path(self) -> tuple[FloatArray, FloatArray] | None:
         """(position (n, 3), acceleration (n + 2, 3)) the pass planned, from the reference
@@ -516,7 +558,10 @@ class _Walk:
         cols: dict[str, Any] = {"log_time": np.array([t / 1e9 for t, _ in docs], dtype=np.float64)}
         try:
             for name, (kind, _) in fields.items():
-                values = [d[name] for _, d in docs]
+                if name in SAMPLE_OPTIONAL and fields is SAMPLE_FIELDS:
+                    values = [d.get(name, SAMPLE_OPTIONAL[name]) for _, d in docs]
+                else:
+                    values = [d[name] for _, d in docs]
                 if kind == "vec":
                     nan3 = [np.nan] * 3
                     arr = np.array([nan3 if v is None else v for v in values], dtype=np.float64)
@@ -531,6 +576,18 @@ class _Walk:
             at = msgs[0][2] if msgs else 0
             raise self.corrupt(at, f"{topic}: malformed {what} ({exc!r})") from exc
         return cols
+
+
+_TIMESYNC = 111
+
+
+def _msgid(frame: bytes) -> int | None:
+    """The message id of one raw MAVLink 1 or 2 frame, without parsing it."""
+    if len(frame) >= 10 and frame[0] == 0xFD:
+        return int.from_bytes(frame[7:10], "little")
+    if len(frame) >= 6 and frame[0] == 0xFE:
+        return frame[5]
+    return None
 
 
 def parse_raw_frames(frames: tuple[RawFrame, ...] | list[RawFrame]) -> list[Any]:

@@ -86,6 +86,8 @@ class PassHeader:
     feedforward: Feedforward
     config: Mapping[str, Any] = field(default_factory=dict)
     vehicle: Mapping[str, Any] = field(default_factory=dict)
+    # the reference flown straight as the vehicle's target, nothing learned (log_path)
+    baseline: bool = False
 
 
 def _json_values(m: Mapping[str, Any]) -> dict[str, str]:
@@ -261,6 +263,7 @@ class IterationLogWriter:
                 {
                     "run": h.run,
                     "iteration": h.iteration,
+                    "baseline": h.baseline,
                     "format_version": names.FORMAT_VERSION,
                     "software": f"solo-ilc {__version__}",
                     "python": platform.python_version(),
@@ -298,8 +301,10 @@ class IterationLogWriter:
         thrust: float,
         now: float,
         climb_rate: float | None = None,
+        ahead: int = 0,
     ) -> None:
-        """The controller's state at sample ``law.k``: what it measured and what it sent."""
+        """The controller's state at sample ``law.k``: what it measured and what it sent
+        (``ahead``: the target was sample k + ahead's, ``IlsmcLaw.step``)."""
         k = law.k
         rec = {
             "k": k,
@@ -320,6 +325,7 @@ class IterationLogWriter:
             "saturated": law.saturated,
             "thrust": thrust,
             "climb_rate": self._climb[k] if climb_rate is None else climb_rate,
+            "ahead": ahead,
         }
         self._write(self._sample_ch, dumps(rec), now)
         if self._position is not None:
@@ -494,13 +500,16 @@ class IterationLogWriter:
         self.close()
 
 
-def log_path(run_dir: str | Path, iteration: int) -> Path:
+def log_path(run_dir: str | Path, iteration: int, *, baseline: bool = False) -> Path:
     """``RUN/iter-NNNN.mcap``, or ``iter-NNNN-retryM.mcap`` when an earlier attempt at the
-    same pass (an interrupted one) already has the name: nothing is ever overwritten."""
-    base = Path(run_dir) / f"iter-{iteration:04d}.mcap"
+    same pass (an interrupted one) already has the name: nothing is ever overwritten. The
+    baseline pass is ``RUN/baseline.mcap`` (``baseline-retryM.mcap``): no pass number, so
+    neither a person nor a glob for ``iter-*`` takes it for a learning pass."""
+    stem = "baseline" if baseline else f"iter-{iteration:04d}"
+    base = Path(run_dir) / f"{stem}.mcap"
     attempt = 0
     path = base
     while path.exists():
         attempt += 1
-        path = base.with_name(f"iter-{iteration:04d}-retry{attempt}.mcap")
+        path = base.with_name(f"{stem}-retry{attempt}.mcap")
     return path

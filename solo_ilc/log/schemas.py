@@ -15,6 +15,9 @@ def _vec(doc: str) -> dict[str, Any]:
     return {**VEC3, "description": doc}
 
 
+# fields a log written before them lacks, and the value they had then (the writer writes
+# every field; the reader fills these in for older logs)
+SAMPLE_OPTIONAL: dict[str, Any] = {"ahead": 0}
 SAMPLE_FIELDS: dict[str, tuple[str, dict[str, Any]]] = {
     # name: (kind, schema); kind "vec" fields become (N, 3) arrays on reading
     "k": ("int", {"type": "integer", "description": "sample index, k = round((t_boot - t0)/dt)"}),
@@ -42,6 +45,14 @@ SAMPLE_FIELDS: dict[str, tuple[str, dict[str, Any]]] = {
     "saturated": ("bool", {"type": "boolean", "description": "the lean limit cut u_hat"}),
     "thrust": ("float", {"type": "number", "description": "SET_ATTITUDE_TARGET.thrust sent"}),
     "climb_rate": ("float", {"type": "number", "description": "climb demand, m/s up"}),
+    "ahead": (
+        "int",
+        {
+            "type": "integer",
+            "description": "the target is sample k + ahead's (clamped to the pass): how many "
+            "samples late targets were measured to reach the vehicle; absent in older logs: 0",
+        },
+    ),
 }
 
 

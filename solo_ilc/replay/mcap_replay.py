@@ -34,6 +34,7 @@ FloatArray = NDArray[np.float64]
 
 CHAIN_ATOL = 1e-9  # rad: replay is exact; anything above this is another computation
 LOG_NAME = re.compile(r"^iter-(\d{4,})(?:-retry(\d+))?\.mcap$")
+BASELINE_NAME = re.compile(r"^(baseline)(?:-retry(\d+))?\.mcap$")
 _WINDOW_EVENTS = ("pass_start", "pass_stop", "abort", "mode_change", "link_lost", "disarmed")
 
 
@@ -101,7 +102,9 @@ def mcap_trace(log: IterationLog) -> PassTrace:
     outcome = log.outcome
     j = log.iteration
     name = LOG_NAME.match(log.path.name)
-    if name is not None and int(name.group(1)) == j:
+    if log.baseline:
+        label = "baseline"
+    elif name is not None and int(name.group(1)) == j:
         label = f"pass {j}" + (f" (retry {name.group(2)})" if name.group(2) else "")
     else:  # a log whose name does not say its pass: show both
         label = f"pass {j} ({log.path.name})"
@@ -164,6 +167,13 @@ def _path_of(log: IterationLog, n: int) -> tuple[FloatArray | None, FloatArray |
 
 def _load(path: Path, partial: bool) -> tuple[IterationLog, PassTrace]:
     log = read_iteration_log(path, decode_mavlink=False)
+    if log.baseline:  # it flew x_d, not u_eq + u_ilc: the update does not apply to it
+        raise ReplayError(
+            path,
+            "",
+            "the baseline pass (the reference flown alone): not a pass of the learning "
+            "chain, nothing to learn from; give the iter-NNNN.mcap logs",
+        )
     why = incomplete(log)
     try:
         trace = mcap_trace(log)
@@ -245,7 +255,7 @@ def replay_mcap(paths: Sequence[str | Path], *, partial: bool = False) -> Replay
             )
         chain.append({"log": str(log.path), "iteration": log.iteration, "max_abs_diff": diff})
         learner.u_ilc = u
-        u, S = learner.next_feedforward(trace.x1, trace.x2, trace.valid)
+        u, S = learner.next_feedforward(trace.x1, trace.x2, trace.valid, log.learning_delay())
         if path is not None:
             try:
                 corr = path.next(log)

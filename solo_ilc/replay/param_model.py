@@ -176,12 +176,14 @@ def loop_params(params: Mapping[str, float], torque_limit: Vec3) -> LoopParams:
     return LoopParams(gains, rate, names, used, tuple(assumed))
 
 
-def _max_step(g: ArduCopterGains, loop_rate_hz: float) -> Vec3:
-    """Two thirds of the step the input shaping takes and stays linear (``excitation``)."""
-    steps = [
-        (2.0 / 3.0) * a * g.input_tc / loop_rate_hz if a > 0 else math.radians(1.0)
-        for a in g.accel_max
-    ]
+def excitation_step(g: ArduCopterGains, loop_rate_hz: float, dt: float) -> Vec3:
+    """The excitation's ``max_step`` for this cascade: two thirds of the step its input
+    shaping takes and stays linear (ATC_ACCEL_x_MAX, ATC_INPUT_TC, the loop rate), and of
+    what ATC_RATE_x_MAX allows in one control sample ``dt`` where the rate is limited."""
+    steps = []
+    for a, r in zip(g.accel_max, g.rate_max, strict=True):
+        step = a * g.input_tc / loop_rate_hz if a > 0 else math.radians(1.5)
+        steps.append((2.0 / 3.0) * (min(step, r * dt) if r > 0 else step))
     return (steps[0], steps[1], steps[2])
 
 
@@ -200,7 +202,8 @@ def _identified(
     session replaying several windows of one log simulates once)."""
     ticks = max(1, round(dt * loop_rate_hz))
     tick = dt / ticks
-    ex = excitation(dt, lean, yaw_budget=yaw, body=body, max_step=_max_step(gains, loop_rate_hz))
+    step = excitation_step(gains, loop_rate_hz, dt)
+    ex = excitation(dt, lean, yaw_budget=yaw, body=body, max_step=step)
     inner = ArduCopterInnerLoop(gains, tick)
     plant = AttitudePlant(inertia, tick)
     zero: Vec3 = (0.0, 0.0, 0.0)

@@ -16,7 +16,7 @@ from solo_ilc.configio import ConfigError
 from solo_ilc.log import read_iteration_log
 from solo_ilc.replay import FlightOptions, PassTrace, mcap_trace, replay_logs
 from solo_ilc.replay.inputs import log_kind
-from solo_ilc.replay.mcap_replay import LOG_NAME, read_summary
+from solo_ilc.replay.mcap_replay import BASELINE_NAME, LOG_NAME, read_summary
 
 
 @dataclass(frozen=True)
@@ -40,12 +40,14 @@ class Entry:
 
 
 def run_logs(run_dir: Path) -> list[Path]:
-    """``iter-NNNN[-retryM].mcap`` of a run, by pass and attempt."""
+    """``iter-NNNN[-retryM].mcap`` of a run, by pass and attempt, after the baseline pass
+    (``baseline[-retryM].mcap``, fly --baseline-pass) if it flew one."""
     found = []
     for p in run_dir.iterdir():
-        m = LOG_NAME.match(p.name)
+        m = LOG_NAME.match(p.name) or BASELINE_NAME.match(p.name)
         if m is not None:
-            found.append((int(m.group(1)), int(m.group(2) or 0), p))
+            j = -1 if m.re is BASELINE_NAME else int(m.group(1))
+            found.append((j, int(m.group(2) or 0), p))
     if not found:
         raise ConfigError(run_dir, "", "no pass logs (iter-NNNN.mcap) in this folder")
     return [p for _, _, p in sorted(found)]

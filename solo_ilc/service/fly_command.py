@@ -62,6 +62,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--frozen", action="store_true",
                    help="fly the run's latest feedforward (attitude and path) as it is, "
                    "learning nothing from the passes")  # fmt: skip
+    p.add_argument("--baseline-pass", action="store_true",
+                   help="before learning, fly the reference straight as the vehicle's "
+                   "attitude target (no model inversion, nothing learned): what it does "
+                   "alone, the 'base' row every pass is compared with")  # fmt: skip
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file")
     p.add_argument("--sysid", type=int, help="our MAVLink system id (default 255)")
     p.add_argument("--compid", type=int, help="our component id (default 191)")
@@ -110,6 +114,7 @@ def options_from(args: argparse.Namespace) -> FlyOptions:
         target_sysid=args.target_sysid,
         learn_aborted=args.learn_aborted,
         frozen=args.frozen,
+        baseline_pass=args.baseline_pass,
         lam=args.lam,
         lockstep_clock=True if args.lockstep and args.connect else None,
         progress=not args.no_progress,

@@ -74,7 +74,7 @@ def learn_from_log(
     ):
         raise LearningError(f"{log_path}: the samples read back differ from the samples flown")
     learner = log.learner()
-    u_next, S = learner.next_feedforward(x1, x2, valid)
+    u_next, S = learner.next_feedforward(x1, x2, valid, log.learning_delay())
     mission_meta = log.meta("solo_ilc.mission")
     corr = None if path is None else path.next(log)
     if path is not None:

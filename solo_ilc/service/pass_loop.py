@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from solo_ilc.control.ilsmc import LawSample, NonFiniteInputError
+from solo_ilc.link.codec import Frame
 from solo_ilc.link.copter_modes import mode_name
 from solo_ilc.link.errors import LinkClosedError, LinkTimeoutError, TargetRefusedError
 from solo_ilc.link.events import (
@@ -73,12 +74,15 @@ EndKind = Literal[
 # p that happens with probability P(Bin(n, 1 - p) <= n/2) per gap: 2e-6 at 20 %, 2e-3 at
 # 30 % (n = 50); a stream slowed to 50 Hz or below trips it within the window.
 THIN_WINDOW_S = 0.5
+# How far ahead a target may be aimed (0.2 s at 100 Hz): the prediction x1 + ahead dt x2
+# is a straight line, and a link later than this is not one to learn over.
+MAX_AHEAD = 20
 
 
 class PassLaw(Protocol):
     """What the pass needs of the control law (``IlsmcLaw`` is one)."""
 
-    def step(self, k: int, x1: Vec3, x2: Vec3) -> LawSample: ...
+    def step(self, k: int, x1: Vec3, x2: Vec3, ahead: int = 0) -> LawSample: ...
 
 
 @dataclass(frozen=True)
@@ -100,13 +104,15 @@ class PassData:
     valid: NDArray[np.bool_]
     latency_s: FloatArray  # ATTITUDE arrival to target written, wall seconds
     sent_at: FloatArray  # monotonic wall time each target was written
+    # vehicle ms from the sample to its target's arrival (the TIMESYNC answer); NaN: none
+    applied_ms: FloatArray
 
     @classmethod
     def empty(cls, n: int) -> PassData:
         def nan(*shape: int) -> FloatArray:
             return np.full(shape, np.nan)
 
-        return cls(nan(n, 3), nan(n, 3), nan(n, 3), np.zeros(n, np.bool_), nan(n), nan(n))
+        return cls(nan(n, 3), nan(n, 3), nan(n, 3), np.zeros(n, np.bool_), nan(n), nan(n), nan(n))
 
     @property
     def samples(self) -> int:
@@ -155,6 +161,8 @@ class GuardedStream:
         self.stale = 0
         self.duplicates = 0
         self.gaps = 0
+        self.ahead = 0  # samples targets now reach the vehicle late (on_frame)
+        self._probed_k = -1
 
     # -- the hot path ------------------------------------------------------------------
 
@@ -217,6 +225,22 @@ class GuardedStream:
 
     def _answer(self, k: int, s: AttitudeSample) -> None:
         raise NotImplementedError
+
+    def on_frame(self, frame: Frame) -> None:
+        """A frame tap while the stream flies: the vehicle's answers to the TIMESYNC sent
+        with each target (``send_attitude_target(probe=True)``) give ``data.applied_ms``."""
+        m = frame.message
+        if frame.direction != "rx" or m is None or m.get_type() != "TIMESYNC" or not m.tc1:
+            return
+        if self.t0_ms is None or m.ts1 % 1_000_000:
+            return
+        tb = m.ts1 // 1_000_000
+        k = round((tb - self.t0_ms) / self.dt_ms)
+        if 0 <= k < self.n and self.data.valid[k]:
+            self.data.applied_ms[k] = m.tc1 / 1e6 - tb
+            if k > self._probed_k:  # the newest answer: how late targets reach it now
+                self._probed_k = k
+                self.ahead = min(MAX_AHEAD, max(0, round((m.tc1 / 1e6 - tb) / self.dt_ms)))
 
     def _tail_gap(self, time_boot_ms: int) -> None:
         """The pass is over and its last samples never came (a hook, like ``_ended``)."""
@@ -365,8 +389,10 @@ class PassFlight(GuardedStream):
         hook: SampleHook | None = None,
         max_path_error_m: float = math.inf,
         min_altitude_m: float = 0.0,
+        predict: bool = False,
     ) -> None:
         super().__init__(vehicle, mode=mode, n=mission.n, dt=mission.dt)
+        self.predict = predict  # aim targets ``ahead`` (GuardedStream.on_frame)
         self.law = law
         self.iteration = iteration
         self.thrust = thrust
@@ -389,12 +415,13 @@ class PassFlight(GuardedStream):
         v = self.v
         tb = s.time_boot_ms
         x1, x2 = s.angles, s.rates
-        out = self.law.step(k, x1, x2)
+        ahead = self.ahead if self.predict else 0
+        out = self.law.step(k, x1, x2, ahead)
         u = out.u_hat
         thrust = self.thrust(k, x1)
         if self.last_k < 0:
             v.send_pass_marker(tb, self.iteration)
-        v.send_attitude_target(tb, u[0], u[1], u[2], thrust)
+        v.send_attitude_target(tb, u[0], u[1], u[2], thrust, probe=True)
         sent = time.monotonic()
         if k == self.n - 1:
             v.send_pass_marker(tb, -1)
@@ -403,7 +430,7 @@ class PassFlight(GuardedStream):
         if k != self.last_k + 1:
             self._gap(k, tb)
         self._record(k, s, u, sent)
-        self.writer.sample(out, x1, x2, time_boot_ms=tb, thrust=thrust, now=now)
+        self.writer.sample(out, x1, x2, time_boot_ms=tb, thrust=thrust, now=now, ahead=ahead)
         if self.hook is not None:
             self.hook(k, s)
         if self.progress is not None and k % 10 == 0:

@@ -25,6 +25,7 @@ class TableRow:
     rms: dict[str, float]
     max_abs: dict[str, float]
     path: dict[str, float] | None = None  # PathErrors.as_mapping(); None: no planned path
+    label: str | None = None  # instead of the pass number ("base": the baseline pass)
 
 
 class ProgressBar:
@@ -85,10 +86,8 @@ def row(r: TableRow, first: TableRow | None, path: bool = False) -> str:
     if first is not None:
         this, base = sum(r.itae.values()), sum(first.itae.values())
         ratio = base / this if this > 0 else math.nan
-    line = (
-        f"{r.iteration:>4}  {r.outcome:<9}  {'':12}{itae}  |  {'':7}{rms}  |  {'':7}{mx}"
-        f"  | {_f(ratio)}"
-    )
+    name = str(r.iteration) if r.label is None else r.label
+    line = f"{name:>4}  {r.outcome:<9}  {'':12}{itae}  |  {'':7}{rms}  |  {'':7}{mx}  | {_f(ratio)}"
     if path:
         p = r.path or {}
         line += f"  |  {'':6}" + "".join(_f(p.get(c, math.nan)) for c in PATH_COLS)

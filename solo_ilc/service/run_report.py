@@ -37,6 +37,12 @@ class PassReport:
         d["max"] = d.pop("max_abs")
         return d
 
+    def baseline_json(self) -> dict[str, Any]:
+        """``"baseline"`` of ``fly --json``: itae, rms, max and path are its contract."""
+        d = self.as_json()
+        keep = ("itae", "rms", "max", "path", "outcome", "kind", "reason", "samples", "log")
+        return {k: d[k] for k in keep}
+
 
 @dataclass
 class RunReport:
@@ -48,6 +54,8 @@ class RunReport:
     plot: Path | None = None
     warnings: list[str] = field(default_factory=list)
     identification: dict[str, Any] | None = None
+    baseline: PassReport | None = None  # fly --baseline-pass: the reference flown alone
+    against_baseline: dict[str, float] | None = None  # {pass, ratio}: baseline / last ITAE
 
     def as_json(self) -> dict[str, Any]:
         return {
@@ -59,6 +67,8 @@ class RunReport:
             "plot": None if self.plot is None else str(self.plot),
             "warnings": self.warnings,
             "identification": self.identification,
+            "baseline": None if self.baseline is None else self.baseline.baseline_json(),
+            "against_baseline": self.against_baseline,
         }
 
 

@@ -32,7 +32,7 @@ import numpy as np
 from solo_ilc.config import DEFAULT_CONFIG, SoloConfig, load_config
 from solo_ilc.configio import ConfigError, to_mapping
 from solo_ilc.control.identification import IdentificationError
-from solo_ilc.control.ilsmc import IlsmcGains
+from solo_ilc.control.ilsmc import IlsmcGains, ReferenceLaw
 from solo_ilc.control.inner_model import InnerLoopModel
 from solo_ilc.control.iteration import IlsmcLearner
 from solo_ilc.control.path_learning import PathRefusedError, attitude_lag
@@ -69,6 +69,7 @@ from solo_ilc.service.inner_loop import (
     learn_axes,
     make_learner,
     rates_for,
+    still_axes,
 )
 from solo_ilc.service.learning_step import (
     first_pass_itae,
@@ -111,6 +112,7 @@ class FlyOptions:
     target_sysid: int | None = None
     learn_aborted: bool | None = None  # None: fly.learn_aborted
     frozen: bool = False  # fly the latest feedforward as it is, learn nothing
+    baseline_pass: bool = False  # first fly the reference straight as the target (baseline)
     lam: float | None = None  # None: controller.lambda
     heartbeat_timeout_s: float = 30.0
     # The vehicle is a lockstep simulator (default: when the bundled one is started so):
@@ -193,13 +195,31 @@ async def fly(options: FlyOptions, console: Console, hooks: RunHooks | None = No
     return await run.main()
 
 
+def _identify_help(
+    exc: IdentificationError, own: identification.VehicleLoop, still: tuple[bool, ...]
+) -> str:
+    """What would let an axis the run needs identify (or be modelled)."""
+    axis = str(exc).split(":", 1)[0]
+    if axis not in AXES:
+        return "fly the excitation in calmer air, over a better link"
+    key = "excitation_yaw_deg" if axis == "yaw" else "excitation_lean_deg"
+    more = f"raise arducopter.{key} or excitation_s, fly it in calmer air or over a better link"
+    if still[AXES.index(axis)]:
+        return (
+            f"the mission holds {axis}, but the vehicle's parameters give no model of it to "
+            f"fall back on ({own.why_not or 'the cascade they describe cannot be fitted'}): "
+            f"{more}"
+        )
+    return f"the mission moves {axis}, so it must be identified: {more}"
+
+
 def _open_run_dir(
     rdir: Path, mission: MissionReference, cfg: SoloConfig
 ) -> run_dir.RunManifest | None:
     rdir.mkdir(parents=True, exist_ok=True)
     stored = run_dir.load_manifest(rdir)
     if stored is None:
-        leftovers = sorted(p.name for p in rdir.glob("iter-*.mcap")) + sorted(
+        leftovers = sorted(p.name for p in rdir.glob("*.mcap")) + sorted(
             p.name for p in rdir.glob("feedforward-*.npz")
         )
         if leftovers:
@@ -313,6 +333,7 @@ class Run:
                     self.report.stopped = "interrupted by the operator (Ctrl-C)"
                     self.report.exit_code = 130
                     await self._hand_over()
+                self._against_baseline()
                 self._plot()
         finally:
             if self.o.handle_sigint:
@@ -374,6 +395,8 @@ class Run:
             if self.path is not None:
                 self.path.restore(ff.meta, self.mission.dt)
             self.console.say(header(self.mission.position is not None))
+            if self.o.baseline_pass:
+                await self._baseline_pass(ff)
             await self._passes(ff)
         finally:  # whatever ended the run, an armed vehicle is handed to its safe mode
             await self._hand_over()
@@ -420,9 +443,17 @@ class Run:
         assert self.start is not None
         await self._reset_to_start()
         start_att = (0.0, 0.0, self.start.yaw)
-        targets = identification.excitation_targets(cfg, start_att)
+        assert self.facts is not None
+        own = identification.vehicle_loop(self.facts.params, cfg)
+        step = own.max_step(dt)
+        targets = identification.excitation_targets(cfg, start_att, step)
         flight = identification.ExcitationFlight(v, targets, mode=self.pass_mode, dt=dt)
-        self.console.say(f"identifying the attitude loop: {targets.shape[0] * dt:g} s multisine")
+        caps = "/".join(f"{math.degrees(s) / dt:.3g}" for s in step)
+        whose = own.params.names if own.params is not None else f"a Solo's ({own.why_not})"
+        self.console.say(
+            f"identifying the attitude loop: {targets.shape[0] * dt:g} s multisine, target "
+            f"rate capped at {caps} deg/s roll/pitch/yaw from {whose}"
+        )
         end = await self._stream(flight)
         await self._after(end, None)
         if end.outcome != "completed":
@@ -430,15 +461,23 @@ class Run:
         identification.save(self.rdir, flight, dt)
         c = controller_for("arducopter", cfg)
         axes = learn_axes("arducopter", cfg, self.mission)
+        # the mission's still axes need not identify: they fall back on the vehicle's own
+        still = still_axes(self.mission.reference.x1d)
         try:
             result = identification.check(
                 identification.recorded(flight.data, dt), dt, IlsmcGains(c.c, c.mu, c.lam),
                 lead=c.learning_lead, qfilter_hz=c.qfilter_hz,
                 learn_axes=(axes[0], axes[1], axes[2]), rates=rates_for("arducopter", cfg),
+                required=(not still[0], not still[1], not still[2]),
+                fallback=own.model(cfg) if any(still) else None,
             )  # fmt: skip
         except IdentificationError as exc:
-            raise PreflightError(f"the attitude loop could not be identified: {exc}") from exc
+            help_ = _identify_help(exc, own, still)
+            raise PreflightError(
+                f"the attitude loop could not be identified: {exc}; {help_}"
+            ) from exc
         self.report.identification = result.summary()
+        self._say_unidentified(result.fit.axes, axes)
         m = result.fit.second_order
         self.console.say(
             "identified: wn " + ", ".join(f"{w:.2f}" for w in m.wn) + " rad/s, zeta "
@@ -449,6 +488,22 @@ class Run:
                 f"refusing to learn with these gains: {result.margin.message}; {result.advice}"
             )
         return m
+
+    def _say_unidentified(self, fits: Any, axes: tuple[bool, ...]) -> None:
+        """Which held axis was not identified, what models it, and whether it learns."""
+        gently = self.cfg.arducopter.learn_axes == "filtered"
+        for i, a in enumerate(fits):
+            if not a.not_identified:
+                continue
+            how = "frozen (arducopter.learn_axes: moving)"
+            if axes[i]:
+                how = f"learning gently (still_lambda {self.cfg.arducopter.still_lambda:g})"
+                how = how if gently else "learning like the others (arducopter.learn_axes: all)"
+            self.console.say(
+                f"{a.axis}: not identified ({a.not_identified}); the mission holds it: its "
+                f"model is the vehicle's parameters' (wn {a.wn:.2f} rad/s, zeta "
+                f"{a.zeta:.2f}), {how}"
+            )
 
     def _open_store(self, model: InnerLoopModel, digest: str) -> Feedforward:
         assert self.choice is not None
@@ -546,6 +601,36 @@ class Run:
             )
         self.report.stopped = f"{self.o.iterations} pass(es) flown"
 
+    async def _baseline_pass(self, ff: Feedforward) -> None:
+        """The reference flown straight as ArduCopter's target before the passes: what the
+        vehicle does alone, the row every learned pass is compared with. Its safety is a
+        pass's; it ends the run as an aborted pass would, and a link loss (the run goes on
+        to the passes once the link is back) leaves the run without a baseline."""
+        report, end, _, stop = await self._fly_pass(ff.iteration, 0, ff, baseline=True)
+        self.report.baseline = report
+        self._show(report)
+        if stop is not None:
+            raise stop
+        if end.outcome != "completed" and end.kind not in _RECOVERABLE:
+            code = 130 if end.kind == "interrupted" else 1
+            raise RunStoppedError(f"the baseline pass aborted: {end.reason}", code)
+
+    def _against_baseline(self) -> None:
+        """The learned last pass's total ITAE against the baseline's, once the run is over."""
+        base = self.report.baseline
+        done = [p for p in self.report.passes if p.outcome == "completed" and p.itae]
+        if base is None or base.itae is None or base.outcome != "completed" or not done:
+            return
+        last = done[-1]
+        assert last.itae is not None
+        b, t = sum(base.itae.values()), sum(last.itae.values())
+        ratio = b / t if t > 0 else math.inf
+        self.report.against_baseline = {"pass": last.iteration, "ratio": ratio}
+        self.console.say(
+            f"against the baseline (ArduCopter alone): pass {last.iteration}'s ITAE {t:.4g} "
+            f"deg s^2, the baseline's {b:.4g}: {ratio:.3g}x lower"
+        )
+
     def _verdict(self, r: PassReport) -> RunStoppedError | None:
         """After a completed pass: stop learning when the TPI is met (Remark 2), or when
         learning makes things worse (the total ITAE beyond ``fly.divergence_ratio`` times
@@ -576,17 +661,18 @@ class Run:
         return None
 
     async def _fly_pass(
-        self, j: int, attempt: int, ff: Feedforward
+        self, j: int, attempt: int, ff: Feedforward, *, baseline: bool = False
     ) -> tuple[PassReport, PassEnd, PassData, RunStoppedError | None]:
         """Reset, fly, make safe, log; the report, how it ended, what flew, and why the run
-        cannot go on (None: it can)."""
+        cannot go on (None: it can). ``baseline``: fly the reference itself as the target
+        (``ReferenceLaw``) instead of the learner's law, into ``baseline.mcap``."""
         v, cfg, learner = self.v, self.cfg, self.learner
         assert self.recorder is not None and self.facts is not None
         mission = self._pass_mission(ff)
         learner.reference = mission.reference
         learner.u_ilc = np.array(ff.u_ilc)
         learner.iteration = j
-        path = log_path(self.rdir, j)
+        path = log_path(self.rdir, j, baseline=baseline)
         vehicle_map = {
             **self.facts.as_mapping(),
             "inner_loop": self.report.inner_loop,
@@ -601,6 +687,7 @@ class Run:
             feedforward=ff,
             config=to_mapping(cfg),
             vehicle=vehicle_map,
+            baseline=baseline,
         )
         writer = IterationLogWriter(
             path,
@@ -628,10 +715,15 @@ class Run:
                 )  # fmt: skip
                 if self.pass_mode != GUIDED:
                     await v.set_mode(self.pass_mode)
-                law: PassLaw = learner.law()
-                if self.hooks.wrap_law is not None:
-                    law = self.hooks.wrap_law(j, law)
-                bar = ProgressBar(sys.stderr, f"pass {j:>3}", enabled=self.console.progress)
+                law: PassLaw
+                if baseline:
+                    law = ReferenceLaw(mission.reference, learner.gains.c, learner.lean_limit)
+                else:
+                    law = learner.law()
+                    if self.hooks.wrap_law is not None:
+                        law = self.hooks.wrap_law(j, law)
+                label = "base" if baseline else f"pass {j:>3}"
+                bar = ProgressBar(sys.stderr, label, enabled=self.console.progress)
                 hook = self.hooks.on_sample
                 flight = PassFlight(
                     v, law, mission, j, self._thrust(mission), writer, mode=self.pass_mode,
@@ -639,8 +731,10 @@ class Run:
                     hook=None if hook is None else (lambda k, s: hook(j, k, s)),
                     max_path_error_m=cfg.safety.max_path_error_m,
                     min_altitude_m=cfg.safety.min_altitude_m,
+                    predict=self.report.inner_loop == "arducopter" and cfg.arducopter.predict_delay,
                 )  # fmt: skip
-                writer.event("pass_start", f"pass {j} (attempt {attempt})", self._now())
+                what = "the baseline pass" if baseline else f"pass {j}"
+                writer.event("pass_start", f"{what} (attempt {attempt})", self._now())
                 try:
                     end = await self._stream(flight)
                 finally:
@@ -655,7 +749,7 @@ class Run:
         if flight is not None:
             errors = flight.watch.errors(None if end.outcome == "completed" else end.k)
             report.path = None if errors is None else errors.as_mapping()
-        if data is not None and end.outcome == "completed":
+        if data is not None and end.outcome == "completed" and not baseline:
             errs = pass_errors_deg(mission, data)
             if self.first_errors is None:
                 self.first_errors = (j, errs)
@@ -666,7 +760,8 @@ class Run:
                 self.first_track = self.first_track or (j, pos)
                 self.last_track = (j, pos)
         if decision is None and self.recorder.error is not None:
-            decision = RunStoppedError(f"pass {j}: the log is incomplete ({self.recorder.error})")
+            what = "the baseline pass" if baseline else f"pass {j}"
+            decision = RunStoppedError(f"{what}: the log is incomplete ({self.recorder.error})")
         return report, end, data or PassData.empty(self.mission.n), decision
 
     def _pass_mission(self, ff: Feedforward) -> MissionReference:
@@ -707,6 +802,7 @@ class Run:
         v = self.v
         v.drain_attitude()
         v.add_listener(flight.on_event)
+        v.add_frame_tap(flight.on_frame)
         v.set_attitude_callback(flight.on_sample)
         self.phase = flight
         try:
@@ -714,6 +810,7 @@ class Run:
         finally:
             self.phase = None
             v.set_attitude_callback(None)
+            v.remove_frame_tap(flight.on_frame)
             v.remove_listener(flight.on_event)
         hold_here(self.v)
         return end
@@ -788,10 +885,13 @@ class Run:
 
     def _show(self, r: PassReport) -> None:
         nan3 = dict.fromkeys(("roll", "pitch", "yaw"), math.nan)
+        base = self.report.baseline is r
         tr = TableRow(
-            r.iteration, r.outcome, r.itae or nan3, r.rms or nan3, r.max_abs or nan3, r.path
-        )
-        self.rows.append(tr)
+            r.iteration, r.outcome, r.itae or nan3, r.rms or nan3, r.max_abs or nan3, r.path,
+            label="base" if base else None,
+        )  # fmt: skip
+        if not base:  # the plot and the first/this ratio are the learning passes'
+            self.rows.append(tr)
         first = next((x for x in self.rows if x.outcome == "completed"), None)
         self.console.say(row(tr, first, self.mission.position is not None))
         if r.outcome != "completed":

@@ -35,12 +35,15 @@ MISSION = REPO / "missions" / "solo-sine.yaml"
 WORLD = REPO / "config" / "scenarios" / "paper-5.2.yaml"
 LAMBDA = 0.5  # the demo's
 DEFAULT_DIVERGENCE = 1.5
+WIFI_LATENCY = {"min_ms": 5.0, "max_ms": 40.0, "change_s": 0.2, "burst_pct": 2.0, "burst_ms": 30.0}
 CASES: dict[str, dict[str, Any]] = {
     "clean": {},
     "loss 5 %": {"drop_pct": 5.0},
     "loss 10 %": {"drop_pct": 10.0},
     "loss 20 %": {"drop_pct": 20.0},
     "jitter 0-50 ms": {"jitter_ms": 50.0},
+    # config/scenarios/solo-wifi.yaml's link: in order, 5-40 ms wandering, stalls, 1 % loss
+    "wifi 5-40 ms": {"drop_pct": 1.0, "latency": WIFI_LATENCY},
 }
 
 
@@ -91,6 +94,8 @@ def _scaled_itae(p: dict[str, Any]) -> float:
     """Total ITAE over the samples flown, scaled to the pass's grid: ITAE sums only the
     samples there are, and a lost sample is not an accurate one."""
     grid = int(p["samples"]) + int(p["missing"])
+    if not int(p["samples"]):
+        return float("nan")  # completed with nothing flown: every sample came too late
     return float(sum(p["itae"].values())) * grid / int(p["samples"])
 
 
@@ -156,12 +161,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2, help="runs flown at once")
     ap.add_argument("--seed", type=int, default=0, help="the simulator's fault seed")
     ap.add_argument("--out", type=Path, default=None, help="keep the runs here")
+    ap.add_argument("--cases", default=",".join(CASES), help="comma-separated case names")
     args = ap.parse_args(argv)
+    cases = [c.strip() for c in args.cases.split(",")]
+    unknown = [c for c in cases if c not in CASES]
+    if unknown:
+        ap.error(f"unknown case(s) {unknown}; known: {list(CASES)}")
     out = args.out or Path(tempfile.mkdtemp(prefix="solo-ilc-sweep-"))
     out.mkdir(parents=True, exist_ok=True)
     config = _setup(out)
     with ThreadPoolExecutor(args.jobs) as pool:
-        futures = {n: pool.submit(_fly, out, config, n, args.passes, args.seed) for n in CASES}
+        futures = {n: pool.submit(_fly, out, config, n, args.passes, args.seed) for n in cases}
         results = {n: f.result() for n, f in futures.items()}
     print(
         f"ITAE deg s^2 (roll + pitch + yaw) per pass, samples lost; {MISSION.name} on "
@@ -173,7 +183,8 @@ def main(argv: list[str] | None = None) -> int:
         "\nRMS over samples and axes of u_ilc(case) - u_ilc(clean), deg (and relative to "
         "the clean term), for the feedforward learned after each pass\n"
     )
-    print(_ff_table(results, args.passes))
+    if "clean" in results:
+        print(_ff_table(results, args.passes))
     print(f"\nruns: {out}")
     return 0
 

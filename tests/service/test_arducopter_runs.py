@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from service_harness import fly_run, options, sine_mission
 
 from solo_ilc.config import load_config
+from solo_ilc.control.applied import applied_inputs, delay_samples
 from solo_ilc.control.identification import identify_loop
 from solo_ilc.log import load_feedforward, read_iteration_log
 from solo_ilc.service.preflight import PreflightError
@@ -125,7 +126,10 @@ def test_the_identified_model_is_the_runs_and_identification_npz_what_it_was_fit
     assert manifest["model"]["params"]["wn"] == pytest.approx(ident["wn"])
     # ... and identification.npz is what it was fitted from (docs/formats.md 4.2)
     with np.load(run_dir / "identification.npz") as z:
-        refit = identify_loop(z["u_hat"], z["x1"], z["x2"], float(z["dt"]), z["valid"])
+        dt, valid = float(z["dt"]), z["valid"]
+        # the targets the vehicle held (the TIMESYNC answers time them), as the fit saw them
+        u, held = applied_inputs(z["u_hat"], valid, delay_samples(z["applied_ms"], valid, dt))
+        refit = identify_loop(u, z["x1"], z["x2"], dt, valid & held)
     assert list(refit.second_order.wn) == manifest["model"]["params"]["wn"]
 
 

@@ -228,9 +228,9 @@ class _Corrupted:
         self.law, self.k, self.u = law, k, u
 
     def step(
-        self, k: int, x1: tuple[float, float, float], x2: tuple[float, float, float]
+        self, k: int, x1: tuple[float, float, float], x2: tuple[float, float, float], ahead: int = 0
     ) -> LawSample:
-        out = self.law.step(k, x1, x2)
+        out = self.law.step(k, x1, x2, ahead)
         return dataclasses.replace(out, u_hat=self.u) if k == self.k else out
 
 
@@ -386,9 +386,9 @@ class _Biased:
         self.law, self.roll = law, roll
 
     def step(
-        self, k: int, x1: tuple[float, float, float], x2: tuple[float, float, float]
+        self, k: int, x1: tuple[float, float, float], x2: tuple[float, float, float], ahead: int = 0
     ) -> LawSample:
-        out = self.law.step(k, x1, x2)
+        out = self.law.step(k, x1, x2, ahead)
         u = out.u_hat
         return dataclasses.replace(out, u_hat=(u[0] + self.roll, u[1], u[2]))
 

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 from sitl_harness import M, command, connect, running_sim, wait_for
 
 from sitl import SimOptions
 from sitl.faults import LinkFaults
-from sitl.scenario import BlackoutConfig, FaultConfig
+from sitl.scenario import BlackoutConfig, FaultConfig, LatencyConfig, load_scenario
+from solo_ilc.configio import ConfigError
 
 
 def run(faults: LinkFaults[bytes], frames: int, now_us: int = 0) -> list[bytes]:
@@ -48,6 +50,58 @@ def test_delay_jitter_reorder_duplicate_and_corruption() -> None:
     only = LinkFaults[bytes](FaultConfig(drop_pct=100.0, messages=("ATTITUDE",)), 0, "out")
     assert only.apply(0, "HEARTBEAT", b"hb", 0, None) == [b"hb"]
     assert only.apply(0, "ATTITUDE", b"at", 0, None) == []
+
+
+def _wifi_arrivals(cfg: FaultConfig, seed: int, seconds: float) -> list[tuple[int, int, int]]:
+    """(frame number, sent us, delivered us) of a 100 Hz stream, stepped every 1 ms."""
+    f = LinkFaults[int](cfg, seed, "out")
+    sent: dict[int, int] = {}
+    got = []
+    for now in range(0, int(seconds * 1e6), 1000):
+        if now % 10_000 == 0:
+            i = len(sent)
+            sent[i] = now
+            got += [(x, now) for x in f.apply(0, "ATTITUDE", i, now, None)]
+        got += [(x, now) for _, x in f.due(now)]
+    return [(i, sent[i], at) for i, at in got]
+
+
+def test_a_wifi_latency_keeps_frames_in_order_wanders_within_its_bounds_and_stalls() -> None:
+    lat = LatencyConfig(min_ms=5.0, max_ms=40.0, change_s=0.2, burst_pct=10.0, burst_ms=30.0)
+    cfg = FaultConfig(drop_pct=1.0, latency=lat)
+    got = _wifi_arrivals(cfg, 0, 30.0)
+    order = [i for i, _, _ in got]
+    assert order == sorted(order) and len(set(order)) == len(order)  # in order, once
+    assert 0.004 < 1 - len(got) / 3000 < 0.016  # 1 % lost
+    delay_ms = np.array([(at - t) / 1000.0 for _, t, at in got])
+    assert delay_ms.min() >= 5.0 and np.percentile(delay_ms, 5) < 12.0
+    assert np.percentile(delay_ms, 95) > 30.0
+    # beyond max_ms only by a stall: held to burst_ms into its slot, then all at once
+    late = delay_ms > 40.0 + 1.0
+    assert 0 < late.mean() < 0.2
+    arrivals = np.array([at for _, _, at in got])
+    assert np.max(np.bincount(np.unique(arrivals, return_inverse=True)[1])) >= 3
+    # the latency wanders smoothly: consecutive frames differ by far less than the span
+    steps = np.abs(np.diff(delay_ms))[~(late[1:] | late[:-1])]
+    assert np.percentile(steps, 90) < 3.0
+    assert _wifi_arrivals(cfg, 0, 5.0) == got[: len(_wifi_arrivals(cfg, 0, 5.0))]
+    assert _wifi_arrivals(cfg, 1, 5.0) != _wifi_arrivals(cfg, 0, 5.0)
+
+
+def test_the_solo_wifi_scenario_and_a_latency_beside_reordering_faults_is_refused(
+    tmp_path: Path,
+) -> None:
+    wifi = load_scenario("solo-wifi").faults
+    assert wifi.latency is not None and wifi.active and wifi.drop_pct == 1.0
+    assert (wifi.latency.min_ms, wifi.latency.max_ms) == (5.0, 40.0) and not wifi.jitter_ms
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("faults:\n  jitter_ms: 10\n  latency: {min_ms: 5, max_ms: 40}\n")
+    with pytest.raises(ConfigError, match="latency") as err:
+        load_scenario(bad)
+    assert "bad.yaml" in str(err.value)
+    bad.write_text("faults:\n  latency: {min_ms: 50, max_ms: 40}\n")
+    with pytest.raises(ConfigError, match="max_ms"):
+        load_scenario(bad)
 
 
 def test_blackout_in_pass_time_and_direction() -> None:

@@ -86,7 +86,8 @@ def fly_pass(
 
 def test_bundled_scenarios_load() -> None:
     names = scenario_names()
-    for name in ("nominal", "paper-5.2", "noise", "gusts", "link-faults", "stock-solo"):
+    bundled = ("nominal", "paper-5.2", "noise", "gusts", "link-faults", "stock-solo", "solo-wifi")
+    for name in bundled:
         assert name in names
         load_scenario(name)
 
