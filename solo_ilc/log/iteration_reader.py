@@ -185,8 +185,9 @@ class IterationLog:
     @property
     def baseline(self) -> bool:
         """The reference flown straight as the target (``fly --baseline-pass``), not a pass
-        of the learning chain; a log from before baselines is a pass."""
-        return bool(self.meta(names.META_PASS).get("baseline", False))
+        of the learning chain; a log from before baselines is a pass, and so is one cut
+        before it could say (its other refusals say why it cannot be used)."""
+        return bool(self.metadata.get(names.META_PASS, {}).get("baseline", False))
 
     @property
     def outcome(self) -> dict[str, Any] | None:

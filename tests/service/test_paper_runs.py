@@ -111,7 +111,8 @@ def test_every_stored_feedforward_is_the_replay_of_the_pass_log_before_it(
     for p in report.passes:
         log = read_iteration_log(p.log, decode_mavlink=False)
         assert log.feedforward.iteration == p.iteration
-        u_next, s = log.learner().next_feedforward(*log.pass_grid())
+        # the update learns each sample from where its target reached the vehicle
+        u_next, s = log.learner().next_feedforward(*log.pass_grid(), log.learning_delay())
         stored = load_feedforward(feedforward_path(rdir, p.iteration + 1))
         assert p.learned == str(feedforward_path(rdir, p.iteration + 1))
         assert np.array_equal(stored.u_ilc, u_next), f"pass {p.iteration}"
