@@ -7,8 +7,13 @@ start-up's, and stops at once on one that needs a person (the throttle, the safe
 switch, a calibration). ``ReadyWait`` does that for the mode change into GUIDED, the arm
 and the take-off, all three within one ``preflight.ready_timeout_s`` of vehicle time from
 when it starts. Where the vehicle reports the pre-arm bit and can be asked why
-(MAV_CMD_RUN_PREARM_CHECKS, ArduCopter 4.x), nothing is armed before the bit says so;
-otherwise each refused arm says why.
+(MAV_CMD_RUN_PREARM_CHECKS, ArduCopter 4.x), nothing is armed while the bit says no;
+otherwise each refused arm says why. The bit can be stale: the checks depend on the mode,
+and the last SYS_STATUS before the change into GUIDED reported the boot mode's, which want
+no position. The arm it lets through is refused with "Arm: ..." texts (ArduCopter's prefix
+when arming), judged like the "PreArm: ..." ones, and then the bit is waited on again.
+"vehicle ready" is said on whichever comes first, the bit turning healthy or an arm
+accepted (the vehicle proving it).
 
 On a terminal the state is a live line; every change of it, and every other STATUSTEXT
 the vehicle sends meanwhile (the EKF's "tilt alignment complete" ...), is printed.
@@ -44,6 +49,7 @@ class ReadyWait:
         self._probe = RUN_PREARM_CHECKS not in v.capabilities.unsupported_commands
         self._shown: tuple[str, tuple[str, ...]] | None = None
         self._live = False
+        self._ready_said = False
 
     @property
     def state(self) -> Readiness:
@@ -53,9 +59,13 @@ class ReadyWait:
         await self._retry(f"mode change to {mode}", lambda: self.v.set_mode(mode))
 
     async def arm(self) -> None:
-        while self._probe and self.state.prearm_ok is False:
-            await self._prearm_round()
-        await self._retry("arm", self.v.arm)
+        while True:
+            while self._probe and self.state.prearm_ok is False:
+                await self._prearm_round()
+            if await self._attempt("arm", self.v.arm):
+                break
+        if self._shown is not None:  # it was waited for: say the wait is over
+            self._ready(f"armed ({self.state.summary()})")
 
     async def takeoff(self, altitude_m: float) -> None:
         await self._retry(
@@ -76,28 +86,29 @@ class ReadyWait:
             return
         await self._until(lambda: self.state.prearm_ok is not False)
         if self.state.prearm_ok:  # what it said at t0 no longer holds
-            self.reasons = ()
-            self._say(f"vehicle ready: {self.state.summary()} ({self._elapsed():.0f} s)")
+            self._ready(self.state.summary())
             return
         self._judge("arm", tuple(t for t in self._texts_since(t0) if is_prearm_text(t)))
 
     async def _retry(self, what: str, attempt: Callable[[], Awaitable[object]]) -> None:
         """``attempt`` until it succeeds, again after each refusal that clears by itself."""
-        while True:
-            t0 = self.v.link_time()
-            try:
-                await attempt()
-            except CommandRefusedError as exc:
-                texts = self._texts_since(t0)
-                if not texts:
-                    raise PreflightError(
-                        f"{exc}, saying nothing that will clear by itself"
-                    ) from exc
-                self._judge(what, texts)
-                await self._until(lambda: False)
-                continue
-            self._end_live()
-            return
+        while not await self._attempt(what, attempt):
+            pass
+
+    async def _attempt(self, what: str, attempt: Callable[[], Awaitable[object]]) -> bool:
+        """One try; after a refusal that clears by itself, ``retry_s`` and False."""
+        t0 = self.v.link_time()
+        try:
+            await attempt()
+        except CommandRefusedError as exc:
+            texts = self._texts_since(t0)
+            if not texts:
+                raise PreflightError(f"{exc}, saying nothing that will clear by itself") from exc
+            self._judge(what, texts)
+            await self._until(lambda: False)
+            return False
+        self._end_live()
+        return True
 
     def _judge(self, what: str, texts: tuple[str, ...]) -> None:
         """Stop at a reason that needs a person, or at the deadline; else show and go on."""
@@ -156,6 +167,12 @@ class ReadyWait:
             )
             self.console.stream.flush()
             self._live = True
+
+    def _ready(self, how: str) -> None:
+        if not self._ready_said:
+            self._ready_said = True
+            self.reasons = ()
+            self._say(f"vehicle ready: {how} ({self._elapsed():.0f} s)")
 
     def _elapsed(self) -> float:
         return self.v.link_time() - self.started
