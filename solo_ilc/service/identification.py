@@ -37,6 +37,7 @@ from solo_ilc.link.telemetry import AttitudeSample
 from solo_ilc.link.vehicle import Vehicle
 from solo_ilc.log.atomic import atomic_write
 from solo_ilc.log.npz import npz_bytes
+from solo_ilc.mission import MissionReference
 from solo_ilc.replay.param_model import (
     LoopParams,
     ParamsMissingError,
@@ -44,6 +45,7 @@ from solo_ilc.replay.param_model import (
     identify_from_params,
     loop_params,
 )
+from solo_ilc.service.inner_loop import controller_for, learn_axes, rates_for, still_axes
 from solo_ilc.service.pass_loop import GuardedStream, PassData
 
 FloatArray = NDArray[np.float64]
@@ -181,6 +183,23 @@ def check(
             else "no lambda or Q-filter makes it hold: lower arducopter.c and mu"
         )
     return IdentificationResult(fit, margin, advice)
+
+
+def check_for_mission(
+    a: dict[str, NDArray[Any]], cfg: SoloConfig, mission: MissionReference, own: VehicleLoop
+) -> IdentificationResult:
+    """``check`` as a run over ArduCopter's loop needs it (``fly`` and the sweep's fast
+    path alike): the ``arducopter`` gains on the axes the mission learns, and an axis the
+    mission holds not required to identify (it falls back on the loop ``own`` describes)."""
+    c = controller_for("arducopter", cfg)
+    axes = learn_axes("arducopter", cfg, mission)
+    still = still_axes(mission.reference.x1d)
+    return check(
+        a, cfg.controller.dt, IlsmcGains(c.c, c.mu, c.lam), lead=c.learning_lead,
+        qfilter_hz=c.qfilter_hz, learn_axes=axes, rates=rates_for("arducopter", cfg),
+        required=(not still[0], not still[1], not still[2]),
+        fallback=own.model(cfg) if any(still) else None,
+    )  # fmt: skip
 
 
 def recorded(d: PassData, dt: float) -> dict[str, NDArray[Any]]:

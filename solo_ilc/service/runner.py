@@ -32,7 +32,7 @@ import numpy as np
 from solo_ilc.config import DEFAULT_CONFIG, SoloConfig, load_config
 from solo_ilc.configio import ConfigError, to_mapping
 from solo_ilc.control.identification import IdentificationError
-from solo_ilc.control.ilsmc import IlsmcGains, ReferenceLaw
+from solo_ilc.control.ilsmc import ReferenceLaw
 from solo_ilc.control.inner_model import InnerLoopModel
 from solo_ilc.control.iteration import IlsmcLearner
 from solo_ilc.control.path_learning import PathRefusedError, attitude_lag
@@ -68,7 +68,6 @@ from solo_ilc.service.inner_loop import (
     controller_for,
     learn_axes,
     make_learner,
-    rates_for,
     still_axes,
 )
 from solo_ilc.service.learning_step import (
@@ -459,25 +458,18 @@ class Run:
         if end.outcome != "completed":
             raise RunStoppedError(f"identification aborted: {end.reason}")
         identification.save(self.rdir, flight, dt)
-        c = controller_for("arducopter", cfg)
-        axes = learn_axes("arducopter", cfg, self.mission)
         # the mission's still axes need not identify: they fall back on the vehicle's own
-        still = still_axes(self.mission.reference.x1d)
         try:
-            result = identification.check(
-                identification.recorded(flight.data, dt), dt, IlsmcGains(c.c, c.mu, c.lam),
-                lead=c.learning_lead, qfilter_hz=c.qfilter_hz,
-                learn_axes=(axes[0], axes[1], axes[2]), rates=rates_for("arducopter", cfg),
-                required=(not still[0], not still[1], not still[2]),
-                fallback=own.model(cfg) if any(still) else None,
-            )  # fmt: skip
+            result = identification.check_for_mission(
+                identification.recorded(flight.data, dt), cfg, self.mission, own
+            )
         except IdentificationError as exc:
-            help_ = _identify_help(exc, own, still)
+            help_ = _identify_help(exc, own, still_axes(self.mission.reference.x1d))
             raise PreflightError(
                 f"the attitude loop could not be identified: {exc}; {help_}"
             ) from exc
         self.report.identification = result.summary()
-        self._say_unidentified(result.fit.axes, axes)
+        self._say_unidentified(result.fit.axes, learn_axes("arducopter", cfg, self.mission))
         m = result.fit.second_order
         self.console.say(
             "identified: wn " + ", ".join(f"{w:.2f}" for w in m.wn) + " rad/s, zeta "

@@ -41,7 +41,7 @@ from sitl.scenario import Scenario
 from sitl.simulation import SimOptions, make_vehicle
 from sitl.vehicle.vehicle import Vehicle
 from solo_ilc.config import SoloConfig
-from solo_ilc.control.ilsmc import IlsmcGains, NonFiniteInputError
+from solo_ilc.control.ilsmc import NonFiniteInputError
 from solo_ilc.control.inner_model import InnerLoopModel
 from solo_ilc.control.iteration import IlsmcLearner
 from solo_ilc.control.margin import MarginReport
@@ -56,10 +56,7 @@ from solo_ilc.service import identification
 from solo_ilc.service.inner_loop import (
     LoopKind,
     choose_inner_loop,
-    controller_for,
-    learn_axes,
     make_learner,
-    rates_for,
 )
 from solo_ilc.service.learning_step import pass_metrics
 from solo_ilc.service.pass_loop import PassData, PassLaw
@@ -238,11 +235,13 @@ class FastPath:
         return data, None
 
     def identify(self) -> tuple[InnerLoopModel, MarginReport]:
-        """ArduCopter's loop: the multisine flown, fitted and checked as fly does."""
+        """ArduCopter's loop: the multisine flown, fitted and checked as fly does (its step
+        caps and a held axis's fallback from the vehicle's parameters)."""
         cfg = self.setup.config
         self.reset()
+        own = identification.vehicle_loop(self.params, cfg)
         targets: list[list[float]] = identification.excitation_targets(
-            cfg, (0.0, 0.0, self.start.yaw)
+            cfg, (0.0, 0.0, self.start.yaw), own.max_step(self.dt)
         ).tolist()
 
         def answer(k: int, x1: Vec3, x2: Vec3) -> tuple[Vec3, float]:
@@ -252,13 +251,9 @@ class FastPath:
         data, stopped = self.stream(len(targets), answer, None)
         if stopped is not None:
             raise FastPathError(f"identification: {stopped}")
-        c = controller_for("arducopter", cfg)
-        axes = learn_axes("arducopter", cfg, self.mission)
-        result = identification.check(
-            identification.recorded(data, self.dt), self.dt, IlsmcGains(c.c, c.mu, c.lam),
-            lead=c.learning_lead, qfilter_hz=c.qfilter_hz, learn_axes=axes,
-            rates=rates_for("arducopter", cfg),
-        )  # fmt: skip
+        result = identification.check_for_mission(
+            identification.recorded(data, self.dt), cfg, self.mission, own
+        )
         return result.fit.second_order, result.margin
 
     def fly_pass(self, j: int, law: PassLaw, thrust: Thrust) -> tuple[PassData, str | None]:

@@ -8,7 +8,9 @@ through the same GUIDED position controller to fly.reset_tolerance_m / settle_*,
 reset also answers LOCAL_POSITION_NED at its own rate, so each pass starts a few ticks and
 a few millimetres apart. Measured here: pass 0 within 0.21 % per axis, passes 1-2 within
 0.73 % (the learned feedforward carries the start difference on). Allowed: 2 % per axis
-and pass. The identification fits the same samples: its margin factors agree to 1e-6.
+and pass. The identification flies the same multisine (its step caps from the vehicle's
+parameters) from the same settled start and fits the same samples: its margin factors
+agree to 1e-6 (measured here: exactly).
 """
 
 from __future__ import annotations
