@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl.environment import Disturbance, SensorNoise, Wind
 from sitl.params import ParamStore
-from sitl.scenario import Scenario
+from sitl.scenario import HomeConfig, Scenario
 from sitl.vehicle.airframe import Airframe
 from sitl.vehicle.auto import Auto
 from sitl.vehicle.boot import Boot
@@ -52,6 +52,10 @@ FORCE_ARM = 2989  # param2 of MAV_CMD_COMPONENT_ARM_DISARM that skips the checks
 FORCE_DISARM = 21196
 _CHANGE_WHEN_DISARMED = {"SIM_INNER_LOOP", "SIM_DT", "SCHED_LOOP_RATE"}
 PAPER, ARDUCOPTER = 0, 1
+# Loop ticks from an attitude target's arrival to the loop acting on it on ArduCopter: its
+# scheduler reads MAVLink after the fast loop and the mode applies it on a later one; 7.5
+# to 8.5 ms at 400 Hz on ArduCopter 4.7's SITL (docs/conformance.md, input latency)
+_TARGET_LATENCY_TICKS = 3
 
 
 class Vehicle:
@@ -103,6 +107,10 @@ class Vehicle:
         self.noise = SensorNoise(scenario.noise, seed)
         self.disturbance = Disturbance(scenario.disturbance, scenario.gusts, seed, self.airframe.dt)
         self.wind = None if scenario.wind is None else Wind(scenario.wind, seed, self.airframe.dt)
+        # The wind field is one over the ground, anchored where a default vehicle boots: the
+        # members of a formation boot at their own homes and fly through the same field.
+        d = HomeConfig()
+        self._field_shift = Location(d.lat, d.lon, d.alt).ne_to(self.origin)
         self.nav = PositionControl(self._nav_gains(), vc.mass, vc.gravity, self.thrust_max)
         every: list[Mode] = [
             Stabilize(),
@@ -249,6 +257,12 @@ class Vehicle:
     @property
     def dt(self) -> float:
         return self.airframe.dt
+
+    @property
+    def target_latency_us(self) -> int:
+        """How long a SET_ATTITUDE_TARGET waits before it acts (none for the paper's loop,
+        eq. (53) at the outer loop's own rate)."""
+        return _TARGET_LATENCY_TICKS * self.tick_us if self.inner_kind == ARDUCOPTER else 0
 
     @property
     def lean_max(self) -> float:
@@ -497,7 +511,11 @@ class Vehicle:
             torque = self._ardu.update(
                 None if self.rate_only else self.att_cmd, self.rate_cmd, self.y1, self.y2
             )
-        wind = _ZERO if self.wind is None else self.wind.velocity(af.pos[0], af.pos[1])
+        if self.wind is None:
+            wind = _ZERO
+        else:
+            shift = self._field_shift
+            wind = self.wind.velocity(af.pos[0] + shift[0], af.pos[1] + shift[1])
         af.step(torque, self.disturbance.torque(self.time_us), thrust, wind)
         self.time_us += self.tick_us
         self._landing_checks()

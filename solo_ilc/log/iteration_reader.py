@@ -18,7 +18,7 @@ import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Generic, Literal, TypeVar, cast
 
 import numpy as np
 import zstandard
@@ -45,6 +45,7 @@ from solo_ilc.control.applied import delay_samples, learning_offsets
 from solo_ilc.control.iteration import IlsmcLearner
 from solo_ilc.control.reference import Reference
 from solo_ilc.log import names
+from solo_ilc.log.channel_decoding import Corrupt, LoggedMessage, columns, decoded
 from solo_ilc.log.feedforward import Feedforward
 from solo_ilc.log.learning_record import learner_from_mapping
 from solo_ilc.log.npz import npz_arrays
@@ -54,6 +55,8 @@ from solo_ilc.mission.mission_reference import StartState, reference_digest
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
+ArrayT = TypeVar("ArrayT")
+TIMESYNC_IN = names.mavlink_topic("in", "TIMESYNC")  # the vehicle's answers to fly's probes
 MAGIC_LEN = 8
 HEADER_LEN = 9  # opcode (1) + length (8)
 # The writer's chunks are at most its 64 MiB chunk size and its attachments a few MB: a
@@ -79,34 +82,79 @@ class ChannelInfo:
     schema: bytes = field(repr=False)
 
 
-@dataclass(frozen=True)
+class _Column(Generic[ArrayT]):
+    """One column of ``Samples``; a column the reader was not asked for is an error, never
+    an array of stand-in values."""
+
+    name = ""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Samples, owner: type | None = None) -> ArrayT:
+        try:
+            return cast(ArrayT, obj.columns[self.name])
+        except KeyError:
+            raise AttributeError(
+                f"{names.TOPIC_SAMPLE}.{self.name} was not read (read with a Selection "
+                f"that names it; this one read {sorted(obj.columns)})"
+            ) from None
+
+
 class Samples:
     """Per-sample controller state, one row per logged sample (in logging order); vectors
-    are (N, 3) in rad / rad/s, ``S_prev`` NaN where it was null; ``log_time`` in s."""
+    are (N, 3) in rad / rad/s, ``S_prev`` NaN where it was null; ``log_time`` in s. Holds
+    the fields the reader's ``Selection`` asked for (``log_time`` and ``k`` always)."""
 
-    log_time: FloatArray
-    k: IntArray
-    t: FloatArray
-    time_boot_ms: IntArray
-    x1: FloatArray
-    x2: FloatArray
-    x_d: FloatArray
-    x2d: FloatArray
-    e1: FloatArray
-    e2: FloatArray
-    sigma: FloatArray
-    S_prev: FloatArray
-    u_eq: FloatArray
-    u_ilc: FloatArray
-    u_hat: FloatArray
-    e_hat: FloatArray
-    saturated: BoolArray
-    thrust: FloatArray
-    climb_rate: FloatArray
-    ahead: IntArray  # the target was sample k + ahead's (0 in logs from before)
+    log_time = _Column[FloatArray]()
+    k = _Column[IntArray]()
+    t = _Column[FloatArray]()
+    time_boot_ms = _Column[IntArray]()
+    x1 = _Column[FloatArray]()
+    x2 = _Column[FloatArray]()
+    x_d = _Column[FloatArray]()
+    x2d = _Column[FloatArray]()
+    e1 = _Column[FloatArray]()
+    e2 = _Column[FloatArray]()
+    sigma = _Column[FloatArray]()
+    S_prev = _Column[FloatArray]()
+    u_eq = _Column[FloatArray]()
+    u_ilc = _Column[FloatArray]()
+    u_hat = _Column[FloatArray]()
+    e_hat = _Column[FloatArray]()
+    saturated = _Column[BoolArray]()
+    thrust = _Column[FloatArray]()
+    climb_rate = _Column[FloatArray]()
+    ahead = _Column[IntArray]()  # the target was sample k + ahead's (0 in logs from before)
+
+    def __init__(self, columns: dict[str, Any]) -> None:
+        self.columns = columns
 
     def __len__(self) -> int:
         return int(self.k.shape[0])
+
+
+@dataclass(frozen=True)
+class Selection:
+    """What a reader decodes: the /ilc/sample fields, the decoded MAVLink channels, the raw
+    frames. Metadata, attachments, /ilc/event and /ilc/path are always read."""
+
+    sample_fields: tuple[str, ...] = tuple(SAMPLE_FIELDS)
+    mavlink: bool = True
+    raw: bool = True
+    # Decoded MAVLink channels read even without ``mavlink``. By default the vehicle's
+    # TIMESYNC answers: ``learning_delay`` learns from them, so every reader that learns
+    # (fly's, replay's, the report's) must see the same ones; one small message a sample.
+    mavlink_topics: tuple[str, ...] = (TIMESYNC_IN,)
+
+    def reads(self, topic: str) -> bool:
+        """Whether the decoded MAVLink channel ``topic`` is read."""
+        return self.mavlink or topic in self.mavlink_topics
+
+    def __post_init__(self) -> None:
+        unknown = set(self.sample_fields) - set(SAMPLE_FIELDS)
+        if unknown or "k" not in self.sample_fields:
+            raise ValueError(f"sample fields must include 'k' and be of {list(SAMPLE_FIELDS)}")
 
 
 @dataclass(frozen=True)
@@ -170,6 +218,9 @@ class IterationLog:
     mavlink: tuple[MavlinkRecord, ...] = field(repr=False)
     raw: tuple[RawFrame, ...] = field(repr=False)
     path_track: PathTrack | None = field(default=None, repr=False)  # None: no such channel
+    message_counts: dict[str, int] = field(default_factory=dict, repr=False)  # by topic
+    read_by: Literal["linear", "index"] = "linear"  # which reader vouched for the file
+    selection: Selection = field(default_factory=Selection, repr=False)  # what was decoded
 
     def meta(self, name: str) -> dict[str, Any]:
         if name not in self.metadata:
@@ -247,8 +298,15 @@ class IterationLog:
     def applied_delay_ms(self) -> FloatArray:
         """(n,) vehicle ms from each sample to its target's arrival, from the vehicle's
         answers (tc1) to the TIMESYNC sent after each target (ts1 = the sample's
-        time_boot_ms in ns) among the frames received; NaN where none came (a log from
+        time_boot_ms in ns) among the messages the link accepted (a frame it refused, an
+        unsigned one under signing, is nobody's answer); NaN where none came (a log from
         before the probes: NaN throughout)."""
+        if not self.selection.reads(TIMESYNC_IN):
+            # NaN throughout would learn as if every target had arrived at once
+            raise ValueError(
+                f"{self.path}: {TIMESYNC_IN} was not read (read with a Selection "
+                "whose mavlink_topics names it)"
+            )
         n = self.reference()[0].n
         out = np.full(n, np.nan)
         s = self.samples
@@ -257,14 +315,18 @@ class IterationLog:
         dt_ms = float(self.meta(names.META_MISSION)["dt"]) * 1000.0
         t0 = float(s.time_boot_ms[0]) - float(s.k[0]) * dt_ms
         answered = set(s.k.tolist())
-        probes = [f for f in self.raw if f.direction == "in" and _msgid(f.data) == _TIMESYNC]
-        for m in parse_raw_frames(probes):
-            if m.get_type() != "TIMESYNC" or not m.tc1 or m.ts1 % 1_000_000:
+        for m in self.mavlink:
+            if m.direction != "in" or m.msg_type != "TIMESYNC":
                 continue
-            tb = m.ts1 // 1_000_000
+            tc1, ts1 = m.fields.get("tc1"), m.fields.get("ts1")
+            if not (type(tc1) is int and type(ts1) is int):
+                raise CorruptLogError(self.path, TIMESYNC_IN, f"malformed TIMESYNC {m.fields}")
+            if not tc1 or ts1 % 1_000_000:
+                continue  # the vehicle's own request, or an answer to another probe
+            tb = ts1 // 1_000_000
             k = round((tb - t0) / dt_ms)
             if k in answered:
-                out[k] = m.tc1 / 1e6 - tb
+                out[k] = tc1 / 1e6 - tb
         return out
 
     def learning_delay(self) -> IntArray:
@@ -301,24 +363,30 @@ class IterationLog:
 def read_iteration_log(path: str | Path, *, decode_mavlink: bool = True) -> IterationLog:
     """Read one pass log. Raises ``CorruptLogError`` for damage, returns ``complete=False`` for a
     file that stops early; ``decode_mavlink=False`` skips the decoded MAVLink channels."""
+    return read_linear(path, Selection(mavlink=decode_mavlink))
+
+
+def read_linear(path: str | Path, selection: Selection) -> IterationLog:
+    """Every record in file order (see the module docstring), decoding what ``selection``
+    asks for."""
     p = Path(path)
     try:
         f = open(p, "rb")  # noqa: SIM115 - closed below
     except OSError as exc:
         raise CorruptLogError(p, "", f"cannot read: {exc.strerror or exc}") from exc
     with f:
-        return _Walk(p, f, decode_mavlink).run()
+        return _Walk(p, f, selection).run()
 
 
 class _Walk:
-    def __init__(self, path: Path, f: Any, decode_mavlink: bool) -> None:
+    def __init__(self, path: Path, f: Any, selection: Selection) -> None:
         self.path = path
         self.f = f
         self.size = os.fstat(f.fileno()).st_size
-        self.decode_mavlink = decode_mavlink
+        self.selection = selection
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
-        self.messages: dict[int, list[tuple[int, bytes, int]]] = {}  # channel -> (t, data, at)
+        self.messages: dict[int, list[LoggedMessage]] = {}  # channel -> (t, data, at)
         self.metadata: dict[str, dict[str, Any]] = {}
         self.attachments: dict[str, bytes] = {}
         self.stats: Statistics | None = None
@@ -473,35 +541,21 @@ class _Walk:
             self._check_summary()
             self._check_summary_crc()
         by_topic = {ch.topic: cid for cid, ch in self.channels.items()}
-        infos = {
-            ch.topic: ChannelInfo(
-                ch.topic,
-                ch.message_encoding,
-                self.schemas[ch.schema_id].name,
-                self.schemas[ch.schema_id].encoding,
-                bytes(self.schemas[ch.schema_id].data),
-            )
-            for ch in self.channels.values()
-        }
-        samples = self._samples(self.messages.get(by_topic.get(names.TOPIC_SAMPLE, -1), []))
-        events = self._events(self.messages.get(by_topic.get(names.TOPIC_EVENT, -1), []))
+        infos = channel_infos(self.channels, self.schemas)
+        samples = samples_of(
+            self.messages.get(by_topic.get(names.TOPIC_SAMPLE, -1), []),
+            self.selection,
+            self.corrupt,
+        )
+        events = events_of(self.messages.get(by_topic.get(names.TOPIC_EVENT, -1), []), self.corrupt)
         path_id = by_topic.get(names.TOPIC_PATH)
-        track = None if path_id is None else self._path(self.messages.get(path_id, []))
-        mav: list[MavlinkRecord] = []
+        track = None if path_id is None else path_track_of(self.messages[path_id], self.corrupt)
         raw: list[tuple[int, RawFrame]] = []
         for cid, ch in self.channels.items():
-            parts = ch.topic.split("/")  # "", "mavlink", dir, TYPE|raw
-            if len(parts) != 4 or parts[1] != "mavlink":
-                continue
-            msgs = self.messages.get(cid, [])
-            if parts[3] == "raw" and ch.message_encoding == names.RAW_ENCODING:
-                raw.extend((t, RawFrame(parts[2], t / 1e9, data)) for t, data, _ in msgs)
-            elif self.decode_mavlink:
-                mav.extend(
-                    MavlinkRecord(parts[2], t / 1e9, parts[3], d)
-                    for t, d in self._decoded(msgs, ch.topic)
-                )
-        mav.sort(key=lambda m: m.log_time)
+            if self.selection.raw and _is_raw(ch):
+                direction = ch.topic.split("/")[2]
+                msgs = self.messages.get(cid, [])
+                raw.extend((t, RawFrame(direction, t / 1e9, data)) for t, data, _ in msgs)
         raw.sort(key=lambda r: r[0])  # stable: frames of one time keep their order
         return IterationLog(
             path=self.path,
@@ -514,81 +568,101 @@ class _Walk:
             channels=infos,
             samples=samples,
             events=events,
-            mavlink=tuple(mav),
+            mavlink=mavlink_of(self.channels, self.messages, self.selection, self.corrupt),
             raw=tuple(r for _, r in raw),
             path_track=track,
+            message_counts={
+                ch.topic: len(self.messages.get(cid, [])) for cid, ch in self.channels.items()
+            },
+            selection=self.selection,
         )
 
-    def _decoded(self, msgs: list[tuple[int, bytes, int]], topic: str) -> list[tuple[int, Any]]:
-        try:
-            docs = json.loads(b"[" + b",".join(d for _, d, _ in msgs) + b"]")
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            for _, d, at in msgs:  # find the culprit to name its chunk
-                try:
-                    json.loads(d)
-                except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-                    raise self.corrupt(at, f"{topic}: a message is not JSON: {exc}") from exc
-            raise
-        return [(t, doc) for (t, _, _), doc in zip(msgs, docs, strict=True)]
 
-    def _events(self, msgs: list[tuple[int, bytes, int]]) -> tuple[Event, ...]:
-        try:
-            return tuple(
-                Event(t / 1e9, d["kind"], d["message"], d["time_boot_ms"], d["k"], d["data"])
-                for t, d in self._decoded(msgs, names.TOPIC_EVENT)
-            )
-        except (KeyError, TypeError) as exc:
-            raise self.corrupt(
-                msgs[0][2], f"{names.TOPIC_EVENT}: malformed event ({exc!r})"
-            ) from exc
-
-    def _samples(self, msgs: list[tuple[int, bytes, int]]) -> Samples:
-        return Samples(**self._columns(msgs, names.TOPIC_SAMPLE, SAMPLE_FIELDS, "sample"))
-
-    def _path(self, msgs: list[tuple[int, bytes, int]]) -> PathTrack:
-        return PathTrack(**self._columns(msgs, names.TOPIC_PATH, PATH_FIELDS, "path sample"))
-
-    def _columns(
-        self,
-        msgs: list[tuple[int, bytes, int]],
-        topic: str,
-        fields: dict[str, tuple[str, dict[str, Any]]],
-        what: str,
-    ) -> dict[str, Any]:
-        docs = self._decoded(msgs, topic)
-        cols: dict[str, Any] = {"log_time": np.array([t / 1e9 for t, _ in docs], dtype=np.float64)}
-        try:
-            for name, (kind, _) in fields.items():
-                if name in SAMPLE_OPTIONAL and fields is SAMPLE_FIELDS:
-                    values = [d.get(name, SAMPLE_OPTIONAL[name]) for _, d in docs]
-                else:
-                    values = [d[name] for _, d in docs]
-                if kind == "vec":
-                    nan3 = [np.nan] * 3
-                    arr = np.array([nan3 if v is None else v for v in values], dtype=np.float64)
-                    cols[name] = arr.reshape(len(values), 3)
-                elif kind == "int":
-                    cols[name] = np.array(values, dtype=np.int64)
-                elif kind == "bool":
-                    cols[name] = np.array(values, dtype=np.bool_)
-                else:
-                    cols[name] = np.array(values, dtype=np.float64)
-        except (KeyError, TypeError, ValueError) as exc:
-            at = msgs[0][2] if msgs else 0
-            raise self.corrupt(at, f"{topic}: malformed {what} ({exc!r})") from exc
-        return cols
+def channel_infos(
+    channels: dict[int, Channel], schemas: dict[int, Schema]
+) -> dict[str, ChannelInfo]:
+    """Each channel by topic with its schema (every channel's schema is known)."""
+    return {
+        ch.topic: ChannelInfo(
+            ch.topic,
+            ch.message_encoding,
+            schemas[ch.schema_id].name,
+            schemas[ch.schema_id].encoding,
+            bytes(schemas[ch.schema_id].data),
+        )
+        for ch in channels.values()
+    }
 
 
-_TIMESYNC = 111
+def samples_of(msgs: list[LoggedMessage], selection: Selection, corrupt: Corrupt) -> Samples:
+    """The /ilc/sample channel's messages as the columns ``selection`` asks for."""
+    return Samples(
+        columns(
+            msgs,
+            names.TOPIC_SAMPLE,
+            SAMPLE_FIELDS,
+            "sample",
+            selection.sample_fields,
+            corrupt,
+            defaults=SAMPLE_OPTIONAL,
+        )
+    )
 
 
-def _msgid(frame: bytes) -> int | None:
-    """The message id of one raw MAVLink 1 or 2 frame, without parsing it."""
-    if len(frame) >= 10 and frame[0] == 0xFD:
-        return int.from_bytes(frame[7:10], "little")
-    if len(frame) >= 6 and frame[0] == 0xFE:
-        return frame[5]
-    return None
+def _mavlink_parts(ch: Channel) -> list[str] | None:
+    """["", "mavlink", dir, TYPE|raw] of a MAVLink channel; None for any other."""
+    parts = ch.topic.split("/")
+    return parts if len(parts) == 4 and parts[1] == "mavlink" else None
+
+
+def _is_raw(ch: Channel) -> bool:
+    parts = _mavlink_parts(ch)
+    return parts is not None and parts[3] == "raw" and ch.message_encoding == names.RAW_ENCODING
+
+
+def decoded_mavlink_ids(channels: dict[int, Channel], selection: Selection) -> list[int]:
+    """The decoded MAVLink channels (/mavlink/<dir>/<TYPE>) ``selection`` reads, in channel
+    order (messages of one log time keep it)."""
+    return [
+        cid
+        for cid, ch in channels.items()
+        if _mavlink_parts(ch) is not None and not _is_raw(ch) and selection.reads(ch.topic)
+    ]
+
+
+def mavlink_of(
+    channels: dict[int, Channel],
+    messages: dict[int, list[LoggedMessage]],
+    selection: Selection,
+    corrupt: Corrupt,
+) -> tuple[MavlinkRecord, ...]:
+    """The decoded MAVLink messages of the channels ``selection`` reads, by log time."""
+    mav: list[MavlinkRecord] = []
+    for cid in decoded_mavlink_ids(channels, selection):
+        _, _, direction, msg_type = channels[cid].topic.split("/")
+        mav.extend(
+            MavlinkRecord(direction, t / 1e9, msg_type, d)
+            for t, d in decoded(messages.get(cid, []), channels[cid].topic, corrupt)
+        )
+    mav.sort(key=lambda m: m.log_time)
+    return tuple(mav)
+
+
+def events_of(msgs: list[LoggedMessage], corrupt: Corrupt) -> tuple[Event, ...]:
+    """The /ilc/event channel's messages as events."""
+    try:
+        return tuple(
+            Event(t / 1e9, d["kind"], d["message"], d["time_boot_ms"], d["k"], d["data"])
+            for t, d in decoded(msgs, names.TOPIC_EVENT, corrupt)
+        )
+    except (KeyError, TypeError) as exc:
+        raise corrupt(msgs[0][2], f"{names.TOPIC_EVENT}: malformed event ({exc!r})") from exc
+
+
+def path_track_of(msgs: list[LoggedMessage], corrupt: Corrupt) -> PathTrack:
+    """The /ilc/path channel's messages as a track."""
+    cols = columns(msgs, names.TOPIC_PATH, PATH_FIELDS, "path sample", tuple(PATH_FIELDS), corrupt)
+    return PathTrack(**cols)
 
 
 def parse_raw_frames(frames: tuple[RawFrame, ...] | list[RawFrame]) -> list[Any]:

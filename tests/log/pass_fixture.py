@@ -69,9 +69,12 @@ def fly_pass(
     drop: frozenset[int] = frozenset(),
     stop_after: int | None = None,
     flush_interval: float = 1.0,
+    answer_ms: int | None = None,
 ) -> FlownPass:
     """Fly one pass; samples in ``drop`` are lost on the link (never logged); with
-    ``stop_after`` the pass ends early (the writer is left open, as a crash would)."""
+    ``stop_after`` the pass ends early (the writer is left open, as a crash would); with
+    ``answer_ms`` the vehicle answers a TIMESYNC after each target, as if it had arrived
+    that many ms after its sample (logged beside, not in ``received``)."""
     vehicle = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     gcs = mavlink.MAVLink(None, srcSystem=255, srcComponent=191)
     rx = mavlink.MAVLink(None)
@@ -114,6 +117,11 @@ def fly_pass(
             log.mavlink("in", msg, now)
             log.mavlink("out", out, now)
             log.sample(s, m1, m2, time_boot_ms=t_ms, thrust=0.5, now=now)
+            if answer_ms is not None:
+                ts1 = t_ms * 1_000_000
+                answer = vehicle.timesync_encode((t_ms + answer_ms) * 1_000_000, ts1)
+                answer.pack(vehicle)
+                log.mavlink("in", answer, now)
             x1s[k], x2s[k], valid[k] = m1, m2, True
             u_hold = s.u_hat
         # The vehicle holds the last target through a lost sample, as ArduCopter does.
