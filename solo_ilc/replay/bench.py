@@ -99,7 +99,7 @@ def _mcap_rows(folder: Path, seconds: float, reps: int, label: str) -> list[Benc
             "s",
             baseline=value,
             baseline_name="the whole replay",
-            note="read_selected: summary and data CRCs, the /ilc/* messages only",
+            note="read_selected: summary and data CRCs, the /ilc/* and TIMESYNC messages",
         ),
         BenchRow(
             "replay",
