@@ -122,3 +122,15 @@ def test_a_mode_change_during_the_baseline_ends_it_and_the_run_as_in_a_pass(
     log = read_iteration_log(base.log, decode_mavlink=False)
     assert log.outcome is not None and log.outcome["outcome"] == "aborted"
     assert math.isfinite(sum(base.itae.values()))  # type: ignore[union-attr]
+
+
+def test_a_formation_member_is_refused_a_baseline_pass_before_anything_starts(
+    tmp_path: Path,
+) -> None:
+    from solo_ilc.configio import ConfigError  # noqa: PLC0415
+    from solo_ilc.service.runner import prepare  # noqa: PLC0415
+
+    opts = FlyOptions(mission=sine_mission(tmp_path, 8.0), baseline_pass=True, run_dir=tmp_path)
+    member: Any = object()  # never called: the refusal comes first
+    with pytest.raises(ConfigError, match="not for a formation"):
+        prepare(opts, Console(), RunHooks(member=member))
