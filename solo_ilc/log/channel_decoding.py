@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import io
 import json
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -34,6 +34,7 @@ _ARROW_TYPES = {
     "bool": pa.bool_(),
     "vec": pa.list_(pa.float64()),
 }
+_NUMPY_TYPES = {"int": np.int64, "float": np.float64, "bool": np.bool_}
 _MAX_BLOCK = (1 << 31) - 1  # pyarrow's block size is an int32
 
 
@@ -58,20 +59,27 @@ def columns(
     what: str,
     wanted: Sequence[str],
     corrupt: Corrupt,
+    *,
+    defaults: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """``log_time`` (s) and each ``wanted`` field as a numpy column ("vec": (N, 3), a null
     vector NaN); a record without a wanted field or with a field of the wrong type is
-    damage, named by its record's offset."""
+    damage, named by its record's offset. A field of ``defaults`` (one logs written before
+    it lack) takes its default where a record lacks it."""
+    defaults = defaults or {}
     ns = np.fromiter((t for t, _, _ in msgs), dtype=np.int64, count=len(msgs))
     cols: dict[str, Any] = {"log_time": ns / 1e9}
-    fast = _arrow_columns(msgs, fields, wanted)
+    fast = _arrow_columns(msgs, fields, wanted, defaults)
     if fast is not None:
         return cols | fast
     docs = decoded(msgs, topic, corrupt)
     try:
         for name in wanted:
             kind = fields[name][0]
-            values = [d[name] for _, d in docs]
+            if name in defaults:
+                values = [d.get(name, defaults[name]) for _, d in docs]
+            else:
+                values = [d[name] for _, d in docs]
             if kind == "vec":
                 nan3 = [np.nan] * 3
                 arr = np.array([nan3 if v is None else v for v in values], dtype=np.float64)
@@ -89,11 +97,15 @@ def columns(
 
 
 def _arrow_columns(
-    msgs: Sequence[LoggedMessage], fields: Fields, wanted: Sequence[str]
+    msgs: Sequence[LoggedMessage],
+    fields: Fields,
+    wanted: Sequence[str],
+    defaults: Mapping[str, Any] | None = None,
 ) -> dict[str, Any] | None:
     """The columns through pyarrow, or None where the stdlib path must decide: text it
     refuses, a row count that is not the message count, a null anywhere but a whole vector,
-    a vector that is not three numbers."""
+    a vector that is not three numbers, a field of ``defaults`` that some records have."""
+    defaults = defaults or {}
     if not msgs:
         return None
     text = b"\n".join(d for _, d, _ in msgs)
@@ -117,6 +129,15 @@ def _arrow_columns(
     out: dict[str, Any] = {}
     for name in wanted:
         col = table.column(name).combine_chunks()
+        if name in defaults and col.null_count:
+            # pyarrow reads an absent field and a null alike. Absent from every record (no
+            # key in the text, none escaped) is an older log: its default. Anything else,
+            # the stdlib path decides which records lack it and which are damage.
+            if col.null_count != len(col) or f'"{name}"'.encode() in text or b"\\" in text:
+                return None
+            kind = fields[name][0]
+            out[name] = np.full(len(col), defaults[name], dtype=_NUMPY_TYPES[kind])
+            continue
         if fields[name][0] != "vec":
             if col.null_count:
                 return None

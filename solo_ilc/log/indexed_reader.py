@@ -4,8 +4,9 @@ A finished log ends with a summary section (schemas, channels, chunk, metadata a
 attachment indexes, statistics) and a footer, and each chunk is followed by one message
 index per channel giving where that channel's messages sit in the decompressed chunk. The
 indexed reader uses them to reach the metadata, the attachments and the messages of the
-channels a ``Selection`` needs (replay: /ilc/sample, /ilc/event, /ilc/path), without
-parsing the records of any other channel (the decoded and raw MAVLink, the Foxglove scene):
+channels a ``Selection`` needs (replay: /ilc/sample, /ilc/event, /ilc/path and the
+vehicle's TIMESYNC answers the learning times its targets by), without parsing the records
+of any other channel (the rest of the decoded and the raw MAVLink, the Foxglove scene):
 those are for viewers, and are most of the file.
 
 It reads only a file it can vouch for, and hands any other to the linear walk
@@ -56,20 +57,21 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import MCAP0_MAGIC
 
 from solo_ilc.log import names
-from solo_ilc.log.channel_decoding import LoggedMessage, columns
+from solo_ilc.log.channel_decoding import LoggedMessage
 from solo_ilc.log.iteration_reader import (
     HEADER_LEN,
     MAGIC_LEN,
     CorruptLogError,
     IterationLog,
-    Samples,
     Selection,
     channel_infos,
+    decoded_mavlink_ids,
     events_of,
+    mavlink_of,
     path_track_of,
     read_linear,
+    samples_of,
 )
-from solo_ilc.log.schemas import SAMPLE_FIELDS
 
 FOOTER_LEN = HEADER_LEN + 20  # summary_start (8), summary_offset_start (8), summary_crc (4)
 DATA_END_LEN = HEADER_LEN + 4  # data_section_crc
@@ -148,17 +150,10 @@ class _Indexed:
         counts = self._check_counts()
         topic_ids = {ch.topic: cid for cid, ch in self.channels.items()}
         wanted = {topic_ids[t] for t in _OWN_TOPICS if t in topic_ids}
+        wanted |= set(decoded_mavlink_ids(self.channels, self.selection))
         msgs = self._messages(wanted)
         sample_id = topic_ids.get(names.TOPIC_SAMPLE, -1)
         path_id = topic_ids.get(names.TOPIC_PATH)
-        sample_cols = columns(
-            msgs.get(sample_id, []),
-            names.TOPIC_SAMPLE,
-            SAMPLE_FIELDS,
-            "sample",
-            self.selection.sample_fields,
-            self.corrupt,
-        )
         return IterationLog(
             path=self.path,
             complete=True,
@@ -168,13 +163,14 @@ class _Indexed:
             metadata=self._metadata(),
             attachments=self._attachments(),
             channels=channel_infos(self.channels, self.schemas),
-            samples=Samples(sample_cols),
+            samples=samples_of(msgs.get(sample_id, []), self.selection, self.corrupt),
             events=events_of(msgs.get(topic_ids.get(names.TOPIC_EVENT, -1), []), self.corrupt),
-            mavlink=(),
+            mavlink=mavlink_of(self.channels, msgs, self.selection, self.corrupt),
             raw=(),
             path_track=None if path_id is None else path_track_of(msgs[path_id], self.corrupt),
             message_counts={ch.topic: counts.get(cid, 0) for cid, ch in self.channels.items()},
             read_by="index",
+            selection=self.selection,
         )
 
     def _check_crcs(self) -> None:

@@ -41,6 +41,7 @@ from numpy.typing import NDArray
 from pymavlink.dialects.v20 import ardupilotmega
 
 from solo_ilc.configio import ConfigError
+from solo_ilc.control.applied import delay_samples, learning_offsets
 from solo_ilc.control.iteration import IlsmcLearner
 from solo_ilc.control.reference import Reference
 from solo_ilc.log import names
@@ -48,13 +49,14 @@ from solo_ilc.log.channel_decoding import Corrupt, LoggedMessage, columns, decod
 from solo_ilc.log.feedforward import Feedforward
 from solo_ilc.log.learning_record import learner_from_mapping
 from solo_ilc.log.npz import npz_arrays
-from solo_ilc.log.schemas import PATH_FIELDS, SAMPLE_FIELDS
+from solo_ilc.log.schemas import PATH_FIELDS, SAMPLE_FIELDS, SAMPLE_OPTIONAL
 from solo_ilc.mission.mission_reference import StartState, reference_digest
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 ArrayT = TypeVar("ArrayT")
+TIMESYNC_IN = names.mavlink_topic("in", "TIMESYNC")  # the vehicle's answers to fly's probes
 MAGIC_LEN = 8
 HEADER_LEN = 9  # opcode (1) + length (8)
 # The writer's chunks are at most its 64 MiB chunk size and its attachments a few MB: a
@@ -123,6 +125,7 @@ class Samples:
     saturated = _Column[BoolArray]()
     thrust = _Column[FloatArray]()
     climb_rate = _Column[FloatArray]()
+    ahead = _Column[IntArray]()  # the target was sample k + ahead's (0 in logs from before)
 
     def __init__(self, columns: dict[str, Any]) -> None:
         self.columns = columns
@@ -139,6 +142,14 @@ class Selection:
     sample_fields: tuple[str, ...] = tuple(SAMPLE_FIELDS)
     mavlink: bool = True
     raw: bool = True
+    # Decoded MAVLink channels read even without ``mavlink``. By default the vehicle's
+    # TIMESYNC answers: ``learning_delay`` learns from them, so every reader that learns
+    # (fly's, replay's, the report's) must see the same ones; one small message a sample.
+    mavlink_topics: tuple[str, ...] = (TIMESYNC_IN,)
+
+    def reads(self, topic: str) -> bool:
+        """Whether the decoded MAVLink channel ``topic`` is read."""
+        return self.mavlink or topic in self.mavlink_topics
 
     def __post_init__(self) -> None:
         unknown = set(self.sample_fields) - set(SAMPLE_FIELDS)
@@ -209,6 +220,7 @@ class IterationLog:
     path_track: PathTrack | None = field(default=None, repr=False)  # None: no such channel
     message_counts: dict[str, int] = field(default_factory=dict, repr=False)  # by topic
     read_by: Literal["linear", "index"] = "linear"  # which reader vouched for the file
+    selection: Selection = field(default_factory=Selection, repr=False)  # what was decoded
 
     def meta(self, name: str) -> dict[str, Any]:
         if name not in self.metadata:
@@ -220,6 +232,13 @@ class IterationLog:
     @property
     def iteration(self) -> int:
         return int(self.meta(names.META_PASS)["iteration"])
+
+    @property
+    def baseline(self) -> bool:
+        """The reference flown straight as the target (``fly --baseline-pass``), not a pass
+        of the learning chain; a log from before baselines is a pass, and so is one cut
+        before it could say (its other refusals say why it cannot be used)."""
+        return bool(self.metadata.get(names.META_PASS, {}).get("baseline", False))
 
     @property
     def outcome(self) -> dict[str, Any] | None:
@@ -275,6 +294,51 @@ class IterationLog:
         valid = np.zeros(n, dtype=np.bool_)
         x1[k], x2[k], valid[k] = self.samples.x1, self.samples.x2, True
         return x1, x2, valid
+
+    def applied_delay_ms(self) -> FloatArray:
+        """(n,) vehicle ms from each sample to its target's arrival, from the vehicle's
+        answers (tc1) to the TIMESYNC sent after each target (ts1 = the sample's
+        time_boot_ms in ns) among the messages the link accepted (a frame it refused, an
+        unsigned one under signing, is nobody's answer); NaN where none came (a log from
+        before the probes: NaN throughout)."""
+        if not self.selection.reads(TIMESYNC_IN):
+            # NaN throughout would learn as if every target had arrived at once
+            raise ValueError(
+                f"{self.path}: {TIMESYNC_IN} was not read (read with a Selection "
+                "whose mavlink_topics names it)"
+            )
+        n = self.reference()[0].n
+        out = np.full(n, np.nan)
+        s = self.samples
+        if len(s.k) == 0:
+            return out
+        dt_ms = float(self.meta(names.META_MISSION)["dt"]) * 1000.0
+        t0 = float(s.time_boot_ms[0]) - float(s.k[0]) * dt_ms
+        answered = set(s.k.tolist())
+        for m in self.mavlink:
+            if m.direction != "in" or m.msg_type != "TIMESYNC":
+                continue
+            tc1, ts1 = m.fields.get("tc1"), m.fields.get("ts1")
+            if not (type(tc1) is int and type(ts1) is int):
+                raise CorruptLogError(self.path, TIMESYNC_IN, f"malformed TIMESYNC {m.fields}")
+            if not tc1 or ts1 % 1_000_000:
+                continue  # the vehicle's own request, or an answer to another probe
+            tb = ts1 // 1_000_000
+            k = round((tb - t0) / dt_ms)
+            if k in answered:
+                out[k] = tc1 / 1e6 - tb
+        return out
+
+    def learning_delay(self) -> IntArray:
+        """(n,) the ``delay`` of ``learner().next_feedforward``: per index of u_ilc, the
+        samples past it at which it reached the vehicle (``control.applied``), from the
+        samples' ``ahead`` and the vehicle's TIMESYNC answers; zero in older logs."""
+        _, _, valid = self.pass_grid()
+        n = valid.shape[0]
+        ahead = np.zeros(n, np.int64)
+        ahead[self.samples.k] = self.samples.ahead
+        dt = float(self.meta(names.META_MISSION)["dt"])
+        return learning_offsets(ahead, delay_samples(self.applied_delay_ms(), valid, dt), valid)
 
     def planned_path(self) -> tuple[FloatArray, FloatArray] | None:
         """(position (n, 3), acceleration (n + 2, 3)) the pass planned, from the reference
@@ -478,35 +542,20 @@ class _Walk:
             self._check_summary_crc()
         by_topic = {ch.topic: cid for cid, ch in self.channels.items()}
         infos = channel_infos(self.channels, self.schemas)
-        samples = Samples(
-            columns(
-                self.messages.get(by_topic.get(names.TOPIC_SAMPLE, -1), []),
-                names.TOPIC_SAMPLE,
-                SAMPLE_FIELDS,
-                "sample",
-                self.selection.sample_fields,
-                self.corrupt,
-            )
+        samples = samples_of(
+            self.messages.get(by_topic.get(names.TOPIC_SAMPLE, -1), []),
+            self.selection,
+            self.corrupt,
         )
         events = events_of(self.messages.get(by_topic.get(names.TOPIC_EVENT, -1), []), self.corrupt)
         path_id = by_topic.get(names.TOPIC_PATH)
         track = None if path_id is None else path_track_of(self.messages[path_id], self.corrupt)
-        mav: list[MavlinkRecord] = []
         raw: list[tuple[int, RawFrame]] = []
         for cid, ch in self.channels.items():
-            parts = ch.topic.split("/")  # "", "mavlink", dir, TYPE|raw
-            if len(parts) != 4 or parts[1] != "mavlink":
-                continue
-            msgs = self.messages.get(cid, [])
-            if parts[3] == "raw" and ch.message_encoding == names.RAW_ENCODING:
-                if self.selection.raw:
-                    raw.extend((t, RawFrame(parts[2], t / 1e9, data)) for t, data, _ in msgs)
-            elif self.selection.mavlink:
-                mav.extend(
-                    MavlinkRecord(parts[2], t / 1e9, parts[3], d)
-                    for t, d in decoded(msgs, ch.topic, self.corrupt)
-                )
-        mav.sort(key=lambda m: m.log_time)
+            if self.selection.raw and _is_raw(ch):
+                direction = ch.topic.split("/")[2]
+                msgs = self.messages.get(cid, [])
+                raw.extend((t, RawFrame(direction, t / 1e9, data)) for t, data, _ in msgs)
         raw.sort(key=lambda r: r[0])  # stable: frames of one time keep their order
         return IterationLog(
             path=self.path,
@@ -519,12 +568,13 @@ class _Walk:
             channels=infos,
             samples=samples,
             events=events,
-            mavlink=tuple(mav),
+            mavlink=mavlink_of(self.channels, self.messages, self.selection, self.corrupt),
             raw=tuple(r for _, r in raw),
             path_track=track,
             message_counts={
                 ch.topic: len(self.messages.get(cid, [])) for cid, ch in self.channels.items()
             },
+            selection=self.selection,
         )
 
 
@@ -542,6 +592,60 @@ def channel_infos(
         )
         for ch in channels.values()
     }
+
+
+def samples_of(msgs: list[LoggedMessage], selection: Selection, corrupt: Corrupt) -> Samples:
+    """The /ilc/sample channel's messages as the columns ``selection`` asks for."""
+    return Samples(
+        columns(
+            msgs,
+            names.TOPIC_SAMPLE,
+            SAMPLE_FIELDS,
+            "sample",
+            selection.sample_fields,
+            corrupt,
+            defaults=SAMPLE_OPTIONAL,
+        )
+    )
+
+
+def _mavlink_parts(ch: Channel) -> list[str] | None:
+    """["", "mavlink", dir, TYPE|raw] of a MAVLink channel; None for any other."""
+    parts = ch.topic.split("/")
+    return parts if len(parts) == 4 and parts[1] == "mavlink" else None
+
+
+def _is_raw(ch: Channel) -> bool:
+    parts = _mavlink_parts(ch)
+    return parts is not None and parts[3] == "raw" and ch.message_encoding == names.RAW_ENCODING
+
+
+def decoded_mavlink_ids(channels: dict[int, Channel], selection: Selection) -> list[int]:
+    """The decoded MAVLink channels (/mavlink/<dir>/<TYPE>) ``selection`` reads, in channel
+    order (messages of one log time keep it)."""
+    return [
+        cid
+        for cid, ch in channels.items()
+        if _mavlink_parts(ch) is not None and not _is_raw(ch) and selection.reads(ch.topic)
+    ]
+
+
+def mavlink_of(
+    channels: dict[int, Channel],
+    messages: dict[int, list[LoggedMessage]],
+    selection: Selection,
+    corrupt: Corrupt,
+) -> tuple[MavlinkRecord, ...]:
+    """The decoded MAVLink messages of the channels ``selection`` reads, by log time."""
+    mav: list[MavlinkRecord] = []
+    for cid in decoded_mavlink_ids(channels, selection):
+        _, _, direction, msg_type = channels[cid].topic.split("/")
+        mav.extend(
+            MavlinkRecord(direction, t / 1e9, msg_type, d)
+            for t, d in decoded(messages.get(cid, []), channels[cid].topic, corrupt)
+        )
+    mav.sort(key=lambda m: m.log_time)
+    return tuple(mav)
 
 
 def events_of(msgs: list[LoggedMessage], corrupt: Corrupt) -> tuple[Event, ...]:

@@ -131,3 +131,32 @@ def test_a_malformed_record_is_damage_named_by_its_offset(payload: bytes, what: 
     with pytest.raises(DamageError, match=r"byte (50|80): /ilc/sample: ") as err:
         columns(msgs, "/ilc/sample", SAMPLE_FIELDS, "sample", WANTED, corrupt)
     assert what in str(err.value)
+
+
+def test_a_field_older_logs_lack_takes_its_default_and_a_null_one_is_damage() -> None:
+    base = {"k": 0, "time_boot_ms": 1, "x1": [0.1, 0.2, 0.3], "u_hat": [1.0, 2.0, 3.0]}
+    base |= {"saturated": False, "thrust": 0.5}
+    wanted = (*WANTED, "ahead")
+    old = messages([dict(base, k=i) for i in range(5)])  # a log from before "ahead"
+    fast = _arrow_columns(old, SAMPLE_FIELDS, wanted, {"ahead": 0})
+    assert fast is not None and fast["ahead"].dtype == np.int64 and not fast["ahead"].any()
+    got = columns(
+        old, "/ilc/sample", SAMPLE_FIELDS, "sample", wanted, corrupt, defaults={"ahead": 0}
+    )
+    assert bits(got["ahead"]) == bits(np.zeros(5, np.int64))
+    # some records have it, one lacks it: the stdlib path fills that one in
+    mixed = messages([dict(base, k=i, ahead=2) for i in range(4)] + [dict(base, k=4)])
+    assert _arrow_columns(mixed, SAMPLE_FIELDS, wanted, {"ahead": 0}) is None
+    got = columns(
+        mixed, "/ilc/sample", SAMPLE_FIELDS, "sample", wanted, corrupt, defaults={"ahead": 0}
+    )
+    assert got["ahead"].tolist() == [2, 2, 2, 2, 0]
+    # a record that says null is not one that lacks it
+    null = messages([dict(base, k=i, ahead=None) for i in range(3)])
+    with pytest.raises(DamageError, match="malformed sample"):
+        columns(
+            null, "/ilc/sample", SAMPLE_FIELDS, "sample", wanted, corrupt, defaults={"ahead": 0}
+        )
+    # without defaults, a record lacking a wanted field is damage as before
+    with pytest.raises(DamageError, match="'ahead'"):
+        columns(old, "/ilc/sample", SAMPLE_FIELDS, "sample", wanted, corrupt)

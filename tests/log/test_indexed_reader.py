@@ -71,13 +71,36 @@ def test_a_whole_log_is_read_through_its_indexes_as_the_linear_walk_reads_it(
 def test_replay_decodes_no_channel_and_no_field_it_does_not_need(flown: FlownPass) -> None:
     log = read_selected(flown.path, REPLAY_READ)
     assert log.read_by == "index"
-    # the MAVLink channels are in the file, and counted, but not one of them decoded
+    # the MAVLink channels are in the file, and counted, but not one of them decoded (the
+    # TIMESYNC answers would be: this pass has none)
     assert log.message_counts[names.mavlink_topic("in", "ATTITUDE")] == len(flown.received)
     assert log.raw == () and log.mavlink == ()
     with pytest.raises(AttributeError, match=r"/ilc/sample\.x_d was not read"):
         _ = log.samples.x_d
     everything = read_selected(flown.path, Selection())  # asked for: read, linearly
     assert everything.read_by == "linear" and len(everything.raw) == 2 * len(flown.received)
+
+
+def test_the_timesync_answers_learning_is_timed_by_are_read_through_the_indexes(
+    tmp_path: Path,
+) -> None:
+    mission = solo_sine()
+    learner = make_learner(mission)
+    ff = first_feedforward(mission, learner)
+    p = fly_pass(tmp_path / "iter-0000.mcap", mission, learner, ff, answer_ms=40).path
+    fast, slow = read_selected(p, REPLAY_READ), read_iteration_log(p, decode_mavlink=False)
+    assert fast.read_by == "index" and {m.msg_type for m in fast.mavlink} == {"TIMESYNC"}
+    everything = read_iteration_log(p)
+    np.testing.assert_array_equal(fast.applied_delay_ms(), everything.applied_delay_ms())
+    np.testing.assert_array_equal(fast.applied_delay_ms(), slow.applied_delay_ms())
+    assert np.all(fast.applied_delay_ms() == 40.0)  # every sample answered
+    np.testing.assert_array_equal(fast.learning_delay(), everything.learning_delay())
+    assert np.all(fast.learning_delay() == 2)  # 40 ms at dt 0.02 s, nothing aimed ahead
+    # a log read without them cannot say when its targets arrived: refused, not guessed
+    bare = read_selected(p, Selection(mavlink=False, raw=False, mavlink_topics=()))
+    assert bare.mavlink == ()
+    with pytest.raises(ValueError, match="TIMESYNC was not read"):
+        bare.learning_delay()
 
 
 def test_a_cut_log_has_no_summary_and_gets_the_linear_walk(
