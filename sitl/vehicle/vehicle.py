@@ -392,6 +392,14 @@ class Vehicle:
         self.text(mavlink.MAV_SEVERITY_INFO, "Arming motors")
         return []
 
+    def wind_at(self, north: float, east: float) -> Vec3:
+        """The air's velocity for the step starting now at ``north``, ``east`` (m from this
+        vehicle's origin): the scenario's field is one over the ground, wherever it booted."""
+        if self.wind is None:
+            return _ZERO
+        shift = self._field_shift
+        return self.wind.velocity(north + shift[0], east + shift[1])
+
     def set_home(self, home: Location) -> None:
         self.home = home
         self.home_set = True
@@ -511,11 +519,7 @@ class Vehicle:
             torque = self._ardu.update(
                 None if self.rate_only else self.att_cmd, self.rate_cmd, self.y1, self.y2
             )
-        if self.wind is None:
-            wind = _ZERO
-        else:
-            shift = self._field_shift
-            wind = self.wind.velocity(af.pos[0] + shift[0], af.pos[1] + shift[1])
+        wind = self.wind_at(af.pos[0], af.pos[1])
         af.step(torque, self.disturbance.torque(self.time_us), thrust, wind)
         self.time_us += self.tick_us
         self._landing_checks()

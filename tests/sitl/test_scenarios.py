@@ -6,7 +6,12 @@ torque the airframe felt is recovered from the telemetry through eqs. (52)-(53).
 
 from __future__ import annotations
 
+import math
+from pathlib import Path
+
 import numpy as np
+import pytest
+import yaml
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from sitl_harness import SansIoClient
 
@@ -17,6 +22,7 @@ from solo_ilc.control.angles import wrap_pi
 from solo_ilc.control.pid import PidGains, PidMemory, pid_output
 from solo_ilc.control.plant import gyro_torque
 from solo_ilc.link.quaternion import from_euler, to_euler
+from solo_ilc.mission.route import M_PER_DEG
 
 M = mavlink2
 
@@ -119,3 +125,22 @@ def test_noise_is_what_the_loop_and_the_telemetry_both_see() -> None:
     assert u_err < 1e-12
     # and the noise is there: the recovered torque carries I dn/dt of the rate noise
     assert d[:, 2].std() > 0.01
+
+
+def test_vehicles_booted_apart_fly_through_one_wind_field(tmp_path: Path) -> None:
+    """A formation's members boot under their own slots; the wind field is the ground's,
+    so the same place gets the same wind whatever origin a vehicle counts from."""
+    wind = {"mean": [0.5, 0.0, 0.0], "field_amplitude": 0.8, "field_wavelength": 25.0}
+    here = tmp_path / "here.yaml"
+    here.write_text(yaml.safe_dump({"wind": wind}))
+    lat, lon = -35.363261, 149.165230
+    east_deg = 6.0 / (M_PER_DEG * math.cos(math.radians(lat)))
+    away = tmp_path / "away.yaml"
+    away.write_text(yaml.safe_dump({"wind": wind, "home": {"lat": lat, "lon": lon + east_deg}}))
+    a = Simulation(SimOptions(scenario=here)).vehicle
+    b = Simulation(SimOptions(scenario=away)).vehicle
+    for north, east in ((0.0, 0.0), (3.0, 7.5), (-4.0, 11.0)):
+        wa, wb = a.wind_at(north, east), b.wind_at(north, east - 6.0)
+        # equal to what a lat/lon round trip of the 6 m keeps (micrometres of position)
+        assert wa == pytest.approx(wb, abs=1e-4), (north, east)
+    assert a.wind_at(0.0, 6.0) != pytest.approx(b.wind_at(0.0, 6.0), abs=1e-3)
