@@ -41,10 +41,12 @@ def _itae(report: RunReport) -> NDArray[np.float64]:
 
 
 def _relearned(log_path: str, **changes: object) -> NDArray[np.float64]:
-    """u_ilc_{j+1} recomputed from a pass's log, with the learner's fields ``changes``."""
+    """u_ilc_{j+1} recomputed from a pass's log, with the learner's fields ``changes``,
+    against the delays the log measured (as fly and replay learn: a target the vehicle held
+    late is learned from at the sample it acted on; on a busy machine a few are)."""
     log = read_iteration_log(log_path, decode_mavlink=False)
     learner = dataclasses.replace(log.learner(), **changes)  # type: ignore[arg-type]
-    return learner.next_feedforward(*log.pass_grid())[0]
+    return learner.next_feedforward(*log.pass_grid(), log.learning_delay())[0]
 
 
 @dataclasses.dataclass(frozen=True)

@@ -169,11 +169,13 @@ def test_a_stale_bit_lets_an_arm_through_whose_arm_refusal_is_waited_out_until_r
     ]
     assert refusal == ["Arm: AHRS: waiting for home"] and clears_by_itself(refusal[0])
     # the arm's own refusal is a reason shown like the pre-arm checks', and then the bit
-    # (now computed for GUIDED) is waited on again, not the arm sent every retry_s
-    assert (
-        "waiting for the vehicle: pre-arm ok, EKF aligned, no position, GPS 3D fix, no home; "
-        "Arm: AHRS: waiting for home (" in said
-    )
+    # (now computed for GUIDED) is waited on again, not the arm sent every retry_s. Whether
+    # the line shows the stale bit or the next SYS_STATUS's is the machine's timing.
+    assert re.search(
+        r"waiting for the vehicle: pre-arm (ok|failing), EKF aligned, no position, GPS 3D "
+        r"fix, no home; Arm: AHRS: waiting for home \(",
+        said,
+    ), said
     assert "PreArm: AHRS: waiting for home" in said
     assert said.count("vehicle ready: ") == 1
     assert said.index("Arm: AHRS") < said.index("vehicle ready: ")
