@@ -61,9 +61,18 @@ def learning_offsets(ahead: IntArray, delay: IntArray, valid: BoolArray) -> IntA
     if k.size == 0:
         return np.zeros(n, np.int64)
     i = np.minimum(k + ahead[k], n - 1)
+    arrival = k + delay[k]
     off = np.zeros(n, np.float64)
     seen = np.zeros(n, np.bool_)
-    off[i] = (k + delay[k]) - i  # later k overwrite earlier ones at the same i
+    off[i] = arrival - i  # later k overwrite earlier ones at the same i
+    # The pass's first targets, when they reach the vehicle together with a later one (a
+    # lockstep vehicle that ran on while the service got its first answer out: delays 3, 2,
+    # 1, 0), never acted: the vehicle held the last of them. What they did shows nowhere, so
+    # they learn as if on time; given the later sample's offset, all of them learned its one
+    # error again (the first samples' term 3x the middle's under sensor noise).
+    first = arrival == arrival.min()
+    first[np.flatnonzero(first)[-1]] = False
+    off[i[first]] = 0.0
     seen[i] = True
     idx = np.arange(n)
     filled = np.interp(idx, idx[seen], off[seen])

@@ -46,3 +46,17 @@ def test_offsets_say_where_each_index_arrived_and_shift_the_update_there() -> No
         learning_update(np.zeros((n, 3)), S, (1.0, 1.0, 1.0), 1.0, delay=np.zeros(n, np.int64)),
         plain,
     )
+
+
+def test_first_targets_that_arrive_together_never_acted_and_learn_as_if_on_time() -> None:
+    """A lockstep vehicle that ran on while the first answer got out: targets 0-3 all
+    reach it at sample 3, it holds target 3; 0-2 did nothing, and learn from their own
+    samples, not all from sample 3's error."""
+    n = 8
+    valid = np.ones(n, np.bool_)
+    off = learning_offsets(np.zeros(n, np.int64), np.array([3, 2, 1, 0, 0, 1, 0, 0]), valid)
+    np.testing.assert_array_equal(off, [0, 0, 0, 0, 0, 1, 0, 0])
+    S = np.zeros((n, 3))
+    S[3, 0] = 1.0
+    u = learning_update(np.zeros((n, 3)), S, (1.0, 1.0, 1.0), 1.0, delay=off)
+    assert u[:, 0].nonzero()[0].tolist() == [3]  # sample 3's error is learned once
