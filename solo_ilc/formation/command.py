@@ -36,10 +36,28 @@ def warm_starts(formation: Formation, given: list[str]) -> dict[str, Path]:
     return out
 
 
+def with_connections(formation: Formation, connect: list[str] | None) -> Formation:
+    """The members' links from ``--connect``, once per member in the file's order (none
+    given: the file's own); ConfigError when the count does not match."""
+    if not connect:
+        return formation
+    members = formation.members
+    if len(connect) != len(members):
+        raise ConfigError(
+            "--connect", "", f"{len(connect)} given for the formation's {len(members)} members"
+        )
+    linked = tuple(dataclasses.replace(m, connect=c) for m, c in zip(members, connect, strict=True))
+    try:
+        spec = dataclasses.replace(formation.spec, vehicles=linked)
+    except ValueError as exc:  # two members on one vehicle
+        raise ConfigError("--connect", "", str(exc)) from exc
+    return dataclasses.replace(formation, spec=spec)
+
+
 def fly_formation(
     formation: Formation, options: FlyOptions, warm: dict[str, Path], console: Console
 ) -> FormationReport:
-    base = dataclasses.replace(options, warm_start=None)
+    base = dataclasses.replace(options, warm_start=None, connect=None)
     run = FormationRun(FormationOptions(formation, base, warm), console)
     return asyncio.run(run.main())
 
@@ -48,7 +66,7 @@ def run_formation(args: argparse.Namespace, options: FlyOptions) -> int:
     if options.iterations < 1:
         print("solo-ilc fly: --iterations must be >= 1", file=sys.stderr)
         return 2
-    formation = load_formation(args.formation)
+    formation = with_connections(load_formation(args.formation), args.connect)
     warm = warm_starts(formation, args.warm_start)
     console = Console(json_output=args.json)
     report = fly_formation(formation, options, warm, console)

@@ -46,8 +46,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--connect",
         metavar="CONN",
+        action="append",
         help="vehicle link: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT "
-        "or /dev/ttyUSB0:57600 (default: start the bundled simulator on 127.0.0.1)",
+        "or /dev/ttyUSB0:57600 (default: start the bundled simulator on 127.0.0.1); with "
+        "--formation, once per member in the file's order, in place of their connect:",
     )
     p.add_argument("--mission", type=Path, default=DEFAULT_MISSION, help="mission file")
     p.add_argument("--iterations", type=int, default=10, help="passes to fly (default 10)")
@@ -113,7 +115,7 @@ def options_from(args: argparse.Namespace) -> FlyOptions:
         iterations=args.iterations,
         run_dir=args.run,
         config=args.config,
-        connect=args.connect,
+        connect=args.connect[0] if args.connect else None,
         simulator=spec,
         signing_key_file=args.signing_key,
         sysid=args.sysid,
@@ -183,10 +185,14 @@ def run(args: argparse.Namespace) -> int:
         from solo_ilc.formation.command import run_formation  # noqa: PLC0415
 
         return run_formation(args, options_from(args))
-    if len(args.warm_start) > 1 or any("=" in w for w in args.warm_start):
-        import sys  # noqa: PLC0415
+    import sys  # noqa: PLC0415
 
+    if len(args.warm_start) > 1 or any("=" in w for w in args.warm_start):
         print("solo-ilc fly: one --warm-start DIR without NAME= (names are for "
               "--formation members)", file=sys.stderr)  # fmt: skip
+        return 2
+    if args.connect and len(args.connect) > 1:
+        print("solo-ilc fly: one --connect for one vehicle (several are for --formation "
+              "members)", file=sys.stderr)  # fmt: skip
         return 2
     return execute(options_from(args), args.json)

@@ -140,3 +140,29 @@ def test_a_member_slot_is_the_mission_moved_and_turned() -> None:
     assert abs(s.reference.x1d[k, 1]) < 1e-9
     assert s.digest != m.digest and s.run_digest == s.digest
     assert m.shifted(0.0, 0.0, 0.0, 0.0) is m
+
+
+def test_repeated_connect_gives_the_members_their_links_in_the_files_order(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from solo_ilc.formation.command import with_connections  # noqa: PLC0415
+
+    f = load_formation(SHIPPED)
+    linked = with_connections(f, ["tcp:10.0.0.1:5760", "udpin:0.0.0.0:14551", "tcp:10.0.0.3:5760"])
+    assert [m.connect for m in linked.members] == [
+        "tcp:10.0.0.1:5760", "udpin:0.0.0.0:14551", "tcp:10.0.0.3:5760",
+    ]  # fmt: skip
+    assert [m.offset for m in linked.members] == [m.offset for m in f.members]
+    assert with_connections(f, None) is f
+    code = main(["fly", "--formation", str(SHIPPED), "--connect", "tcp:127.0.0.1:1",
+                 "--run", str(tmp_path / "r")])  # fmt: skip
+    assert code == 2
+    assert "--connect: 1 given for the formation's 3 members" in capsys.readouterr().err
+    code = main(["fly", "--connect", "tcp:127.0.0.1:1", "--connect", "tcp:127.0.0.1:2"])
+    assert code == 2 and "one --connect for one vehicle" in capsys.readouterr().err
+    # one link may carry several vehicles (a router), not one vehicle twice
+    assert len({m.connect for m in with_connections(f, ["tcp:10.0.0.1:5760"] * 3).members}) == 1
+    body = "vehicles: [{name: A}, {name: B, offset: {east: 9}}]\n"  # both sysid 1
+    twins = load_formation(_write(tmp_path, body))
+    with pytest.raises(ConfigError, match="another member's vehicle"):
+        with_connections(twins, ["tcp:10.0.0.1:5760"] * 2)
