@@ -24,12 +24,12 @@ from solo_ilc.formation.geometry import (
     SeparationWatch,
     formation_errors,
     frame_shift,
+    moved,
 )
 from solo_ilc.formation.spec import Member
 from solo_ilc.link.events import Event, LocalPositionReceived
 from solo_ilc.link.vehicle import Vehicle
 from solo_ilc.mission import MissionReference
-from solo_ilc.mission.route import M_PER_DEG
 from solo_ilc.service.aftermath import RunStoppedError
 from solo_ilc.service.pass_loop import EndKind, PassEnd, PassFlight
 
@@ -44,7 +44,7 @@ class FormationPass:
     seq: int  # of the formation's record (a resumed run's passes come first)
     index: int  # of this run's passes: the members' own pass reports at this index
     ends: dict[str, PassEnd] = field(default_factory=dict)
-    iterations: dict[str, int] = field(default_factory=dict)
+    flown: dict[str, FloatArray] = field(default_factory=dict)  # formation frame, NaN unknown
     errors: FormationErrors | None = None
     closest_m: float = math.inf
 
@@ -74,7 +74,7 @@ def vehicle_origin(v: Vehicle) -> tuple[float, float] | None:
     if fix is None:
         return None
     lat, lon, x, y = fix
-    return lat - x / M_PER_DEG, lon - y / (M_PER_DEG * math.cos(math.radians(lat)))
+    return moved((lat, lon), -x, -y)
 
 
 class Coordinator:
@@ -94,7 +94,6 @@ class Coordinator:
         self.on_pass = on_pass
         self.shift: dict[str, tuple[float, float]] = {}
         self.planned: dict[str, FloatArray] = {}  # formation frame, (n, 3)
-        self.flown: dict[int, dict[str, FloatArray]] = {}
         self.passes: dict[int, FormationPass] = {}
         self._barriers: dict[int, _Barrier] = {}
         self._flights: dict[str, tuple[PassFlight, Callable[[Event], None]]] = {}
@@ -169,8 +168,7 @@ class Coordinator:
             pos, _, ok = flight.watch.grid()
             pos[~ok] = np.nan
             sn, se = self.shift[name]
-            self.flown.setdefault(seq, {})[name] = pos + np.array([sn, se, 0.0])
-            p.iterations[name] = flight.iteration
+            p.flown[name] = pos + np.array([sn, se, 0.0])
         if end.outcome != "completed" and end.kind not in ("formation", "separation"):
             self._stop_all("formation", f"{name}: {end.kind}: {end.reason}", name)
         if b.abort is None and end.outcome != "completed":
@@ -208,7 +206,7 @@ class Coordinator:
                 f.stop(kind, reason)
 
     def _finish(self, p: FormationPass) -> None:
-        flown = self.flown.get(p.index, {})
+        flown = p.flown
         if len(flown) == len(self.members):
             # pairs named in the formation file's order, whoever was placed first
             order = list(self.members)

@@ -31,6 +31,13 @@ def frame_shift(reference: tuple[float, float], origin: tuple[float, float]) -> 
     return north, east
 
 
+def moved(point: tuple[float, float], north: float, east: float) -> tuple[float, float]:
+    """The (lat, lon) deg ``north``, ``east`` metres from ``point``: ``frame_shift``'s
+    inverse, on the same flat earth."""
+    lat, lon = point
+    return lat + north / M_PER_DEG, lon + east / (M_PER_DEG * math.cos(math.radians(lat)))
+
+
 def pair_name(a: str, b: str) -> str:
     return f"{a}-{b}"
 

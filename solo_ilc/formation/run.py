@@ -25,12 +25,11 @@ import yaml
 from solo_ilc.config import load_config
 from solo_ilc.configio import ConfigError, load_yaml_file
 from solo_ilc.formation.coordinator import Coordinator, FormationPass, planned_positions
-from solo_ilc.formation.geometry import check_separation
+from solo_ilc.formation.geometry import check_separation, moved
 from solo_ilc.formation.spec import Formation, Member, merged_scenario
 from solo_ilc.log.atomic import atomic_write
 from solo_ilc.mission import load_mission
 from solo_ilc.mission.limits import MissionLimits
-from solo_ilc.mission.route import M_PER_DEG
 from solo_ilc.service.run_report import Console, RunReport
 from solo_ilc.service.runner import FlyOptions, Run, RunHooks, prepare
 
@@ -213,11 +212,9 @@ class FormationRun:
         src = scenario_path(name)
         base = load_yaml_file(src) or {}
         merged = merged_scenario(base, m.simulator.overrides)
-        lat, lon = reference
         o = m.offset
         home = dict(merged.get("home") or {})
-        home["lat"] = lat + o.north / M_PER_DEG
-        home["lon"] = lon + o.east / (M_PER_DEG * math.cos(math.radians(lat)))
+        home["lat"], home["lon"] = moved(reference, o.north, o.east)
         home["heading"] = self.f.spec.heading + o.heading
         merged["home"] = home
         merged["description"] = f"{src.name} for formation member {m.name}"
