@@ -57,14 +57,10 @@ class PathLearning:
 
     def restore(self, meta: Mapping[str, Any], dt: float) -> None:
         """The drag identified before (from a feedforward's meta), if it says one."""
-        path = meta.get("path")
-        d = path.get("drag") if isinstance(path, Mapping) else None
-        if isinstance(d, Mapping):
-            self.drag = DragFit(
-                float(d["drag"]), (float(d["bias"][0]), float(d["bias"][1])),
-                float(d["r2"]), int(d["samples"]), float(d["peak_speed"]),
-            )  # fmt: skip
-            self.margin = path_margin(self.cfg, self.lag, self.drag.drag, dt)
+        fit = drag_of(meta)
+        if fit is not None:
+            self.drag = fit
+            self.margin = path_margin(self.cfg, self.lag, fit.drag, dt)
 
     def next(self, log: IterationLog) -> PathCorrection:
         """The correction for the pass after ``log``'s. The first time, the drag is
@@ -108,6 +104,27 @@ class PathLearning:
         if not margin.ok:
             raise PathRefusedError(f"refusing to learn the path: {margin.message}")
         self.drag, self.margin = fit, margin
+
+
+def drag_of(meta: Mapping[str, Any]) -> DragFit | None:
+    """The drag a feedforward's meta records (``PathLearning.meta``), None if none."""
+    path = meta.get("path")
+    d = path.get("drag") if isinstance(path, Mapping) else None
+    if not isinstance(d, Mapping):
+        return None
+    return DragFit(
+        float(d["drag"]), (float(d["bias"][0]), float(d["bias"][1])),
+        float(d["r2"]), int(d["samples"]), float(d["peak_speed"]),
+    )  # fmt: skip
+
+
+def lag_of(meta: Mapping[str, Any]) -> AttitudeLag | None:
+    """The attitude lag a feedforward's meta records with the drag, None if none."""
+    path = meta.get("path")
+    lag = path.get("lag") if isinstance(path, Mapping) else None
+    if not isinstance(lag, Mapping):
+        return None
+    return AttitudeLag(float(lag["wn"]), float(lag["zeta"]), float(lag["delay_s"]))
 
 
 def path_learning_of(log: IterationLog) -> PathLearning | None:

@@ -19,7 +19,7 @@ from solo_ilc.control.path_learning import AttitudeLag, path_margin
 from solo_ilc.control.warm_start import WarmStartError, attitude_response, map_term
 from solo_ilc.log import Feedforward, latest_feedforward
 from solo_ilc.log.learning_record import model_from_mapping
-from solo_ilc.log.path_record import PathLearning
+from solo_ilc.log.path_record import PathLearning, drag_of, lag_of
 from solo_ilc.mission import MissionReference
 from solo_ilc.service import run_dir
 
@@ -37,16 +37,15 @@ def _source(src: Path) -> tuple[InnerLoopModel, Feedforward]:
 def _source_path(src: Path, ff: Feedforward) -> tuple[AttitudeLag, float] | None:
     """The source's path loop (its attitude lag and identified drag), None if it learned no
     path."""
-    path = ff.meta.get("path")
-    if ff.path_accel is None or not isinstance(path, Mapping):
+    if ff.path_accel is None or not isinstance(ff.meta.get("path"), Mapping):
         return None
     try:
-        lag = path["lag"]
-        return AttitudeLag(float(lag["wn"]), float(lag["zeta"]), float(lag["delay_s"])), float(
-            path["drag"]["drag"]
-        )
+        lag, fit = lag_of(ff.meta), drag_of(ff.meta)
     except (KeyError, TypeError, ValueError) as exc:
         raise WarmStartError(f"--warm-start {src}: its path record is incomplete ({exc})") from exc
+    if lag is None or fit is None:
+        raise WarmStartError(f"--warm-start {src}: its path record is incomplete (no drag or lag)")
+    return lag, fit.drag
 
 
 def seed(
