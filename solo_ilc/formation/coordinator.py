@@ -62,6 +62,8 @@ class FormationPass:
 
 @dataclass
 class _Barrier:
+    resetting: set[str] = field(default_factory=set)  # members at their reset
+    reset: asyncio.Event = field(default_factory=asyncio.Event)  # every member is
     arrived: set[str] = field(default_factory=set)
     released: asyncio.Event = field(default_factory=asyncio.Event)
     finished: asyncio.Event = field(default_factory=asyncio.Event)  # every member ended
@@ -128,6 +130,15 @@ class Coordinator:
         self.dt = m.dt
         return self.heading, m
 
+    async def before_reset(self, name: str, seq: int) -> None:
+        b = self._barrier(seq)
+        self._check_over()
+        b.resetting.add(name)
+        if b.resetting >= set(self.members):
+            b.reset.set()
+        await b.reset.wait()
+        self._check_over()
+
     async def before_pass(self, name: str, seq: int) -> str | None:
         b = self._barrier(seq)
         self._check_over()
@@ -188,6 +199,7 @@ class Coordinator:
         if self.over is None:
             self.over = (f"the formation stopped: {name}: {reason}", exit_code)
         for b in self._barriers.values():
+            b.reset.set()
             b.released.set()
             b.finished.set()
 
@@ -235,6 +247,9 @@ class MemberSlot:
 
     async def place(self, v: Vehicle, mission: MissionReference) -> tuple[float, MissionReference]:
         return await self.c.place(self.name, v, mission)
+
+    async def before_reset(self, seq: int) -> None:
+        await self.c.before_reset(self.name, seq)
 
     async def before_pass(self, seq: int) -> str | None:
         return await self.c.before_pass(self.name, seq)

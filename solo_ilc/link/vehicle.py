@@ -582,6 +582,10 @@ class Vehicle:
     def link_time(self) -> float:
         return self.session.link_time(time.monotonic())
 
+    def boot_ms(self) -> int:
+        """The vehicle's ``time_boot_ms`` now, as the link's clock estimates it."""
+        return self.session.clock.boot_ms(time.monotonic())
+
     def counters(self) -> LinkCounters:
         return self.session.counters()
 

@@ -42,10 +42,18 @@ class RunStoppedError(Exception):
 
 def hold_here(v: Vehicle) -> None:
     """Stream a position hold where the vehicle is (GUIDED only: brake, then hover)."""
-    st, here, att = v.status, v.latest_local, v.latest_attitude
-    if st is None or st.custom_mode != GUIDED or not st.armed or here is None or att is None:
+    here, att = v.latest_local, v.latest_attitude
+    if here is None or att is None:
         return
-    point = (here.x, here.y, here.z, att.yaw)
+    hold_at(v, (here.x, here.y, here.z, att.yaw))
+
+
+def hold_at(v: Vehicle, point: tuple[float, float, float, float]) -> None:
+    """Stream a position hold at ``point`` (north, east, down m, yaw rad) with every
+    ATTITUDE sample (GUIDED only)."""
+    st = v.status
+    if st is None or st.custom_mode != GUIDED or not st.armed:
+        return
 
     def hold(s: AttitudeSample) -> None:
         with contextlib.suppress(LinkError, ValueError):

@@ -2,6 +2,11 @@
 implements it): where its mission lies, when its pass may start, and what it flew.
 
     place(v, mission)     once airborne: the member's heading anchor and its own mission
+    before_reset(seq)     about to fly back to its start point: wait until every member is
+                          (so no member's identification or learning, in a thread that
+                          holds the GIL as often as not, starves another's reset: in
+                          lockstep a starved reset judges the settle on a backlog of
+                          samples the vehicle flew before it had the start point)
     before_pass(seq)      settled at its start point: wait for the others; a reason not to fly
     flying(flight)        its pass has begun (the formation may end it: ``flight.stop``)
     ended(seq, end, flight)  its pass ended, however: the others' end with it
@@ -26,6 +31,8 @@ class FleetMember(Protocol):
     async def place(
         self, v: Vehicle, mission: MissionReference
     ) -> tuple[float, MissionReference]: ...
+
+    async def before_reset(self, seq: int) -> None: ...
 
     async def before_pass(self, seq: int) -> str | None: ...
 

@@ -7,6 +7,14 @@ time advance at full speed). The vehicle counts as settled once it is within the
 tolerance of the point, slow, level, still and on heading, continuously for
 ``fly.settle_s`` of vehicle time. Anything that ends a pass (a mode change by someone
 else, disarming, losing the link, Ctrl-C) ends the reset too, as ``ResetAbortedError``.
+
+Only samples the vehicle took after our first target was sent count (vehicle time, as
+the link's clock knows it then): a service that was held up (in a formation, by another
+member's work) reads a backlog of samples flown before the vehicle had the start point,
+and a vehicle parked within the tolerance but short of the point looks settled in them.
+In the shipped formation that started a pass from where the last one ended, 0.1 m off
+the start and drifting to it at 0.06 m/s (path RMS 0.38 m where the passes around it
+had 0.20 m). Once settled the start point stays the target until the pass takes over.
 """
 
 from __future__ import annotations
@@ -20,6 +28,7 @@ from solo_ilc.link.errors import LinkTimeoutError, TargetRefusedError
 from solo_ilc.link.events import ArmedChanged, Event, LinkWarning, ModeChanged, VehicleLost
 from solo_ilc.link.telemetry import AttitudeSample
 from solo_ilc.link.vehicle import Vehicle
+from solo_ilc.service.aftermath import hold_at
 from solo_ilc.service.pass_loop import EndKind
 from solo_ilc.service.settings import FlyConfig
 
@@ -83,6 +92,7 @@ class Reset:
         self.aborted: ResetAbortedError | None = None
         self._last: tuple[float, float, float] = (math.inf, math.inf, math.inf)
         self._settle_time = -math.inf
+        self._targeted_from: int | None = None  # time_boot_ms: our first target sent
 
     def on_sample(self, s: AttitudeSample) -> None:
         if self.aborted is not None:
@@ -93,8 +103,10 @@ class Reset:
         except TargetRefusedError as exc:
             self.aborted = ResetAbortedError("refused", f"position target refused: {exc}")
             return
+        if self._targeted_from is None:
+            self._targeted_from = max(s.time_boot_ms, self.v.boot_ms())
         t = s.time_boot_ms / 1000.0
-        if self._settled_now(s):
+        if s.time_boot_ms >= self._targeted_from and self._settled_now(s):
             if self.settled_since is None:
                 self.settled_since = t
         else:
@@ -155,5 +167,6 @@ class Reset:
             ) from None
         if self.aborted is not None:
             raise self.aborted
+        hold_at(v, (p.north, p.east, p.down, p.yaw))
         d, lean, yaw = self._last
         return ResetReport(v.link_time() - t0, d, lean, yaw)

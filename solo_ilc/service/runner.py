@@ -730,6 +730,8 @@ class Run:
         reset_s: float | None = None
         try:
             self.recorder.open(writer)
+            if self.hooks.member is not None:
+                await self.hooks.member.before_reset(len(self.report.passes))
             writer.event("reset", f"to the start of pass {j}", self._now())
             try:
                 rep = await self._reset_to_start()
@@ -882,11 +884,13 @@ class Run:
         v.set_attitude_callback(reset.on_sample)
         self.phase = reset
         try:
-            return await reset.run()
+            return await reset.run()  # settled: it holds the start point
+        except BaseException:
+            hold_here(self.v)
+            raise
         finally:
             self.phase = None
             v.remove_listener(reset.on_event)
-            hold_here(self.v)
 
     async def _after(
         self, end: PassEnd, writer: IterationLogWriter | None
