@@ -56,13 +56,14 @@ from mcap.records import (
 from mcap.stream_reader import StreamReader
 from mcap.writer import MCAP0_MAGIC
 
-from solo_ilc.log import names
+from solo_ilc.log import names, sample_block
 from solo_ilc.log.channel_decoding import LoggedMessage
 from solo_ilc.log.iteration_reader import (
     HEADER_LEN,
     MAGIC_LEN,
     CorruptLogError,
     IterationLog,
+    Samples,
     Selection,
     channel_infos,
     decoded_mavlink_ids,
@@ -151,8 +152,15 @@ class _Indexed:
         topic_ids = {ch.topic: cid for cid, ch in self.channels.items()}
         wanted = {topic_ids[t] for t in _OWN_TOPICS if t in topic_ids}
         wanted |= set(decoded_mavlink_ids(self.channels, self.selection))
-        msgs = self._messages(wanted)
         sample_id = topic_ids.get(names.TOPIC_SAMPLE, -1)
+        block_id = self._block_channel(topic_ids)
+        if block_id is not None:
+            wanted = (wanted - {sample_id}) | {block_id}
+        msgs = self._messages(wanted)
+        if block_id is None:
+            samples = samples_of(msgs.get(sample_id, []), self.selection, self.corrupt)
+        else:
+            samples = self._block_samples(msgs[block_id], sample_id)
         path_id = topic_ids.get(names.TOPIC_PATH)
         return IterationLog(
             path=self.path,
@@ -163,7 +171,7 @@ class _Indexed:
             metadata=self._metadata(),
             attachments=self._attachments(),
             channels=channel_infos(self.channels, self.schemas),
-            samples=samples_of(msgs.get(sample_id, []), self.selection, self.corrupt),
+            samples=samples,
             events=events_of(msgs.get(topic_ids.get(names.TOPIC_EVENT, -1), []), self.corrupt),
             mavlink=mavlink_of(self.channels, msgs, self.selection, self.corrupt),
             raw=(),
@@ -172,6 +180,38 @@ class _Indexed:
             read_by="index",
             selection=self.selection,
         )
+
+    def _block_channel(self, topic_ids: dict[str, int]) -> int | None:
+        """/ilc/sample_block's channel, if the file has one of the layout this reader knows."""
+        cid = topic_ids.get(names.TOPIC_SAMPLE_BLOCK)
+        if cid is None:
+            return None
+        schema = self.schemas[self.channels[cid].schema_id]
+        if (
+            self.channels[cid].message_encoding != sample_block.MESSAGE_ENCODING
+            or schema.encoding != sample_block.SCHEMA_ENCODING
+            or not sample_block.layout_matches(bytes(schema.data))
+        ):
+            return None
+        return cid
+
+    def _block_samples(self, blocks: list[LoggedMessage], sample_id: int) -> Samples:
+        """The samples from their rows, which must be one for each /ilc/sample message the
+        indexes list, at its log time, in file order (else the JSON is read after all)."""
+        rows = sample_block.rows_of([payload for _, payload, _ in blocks])
+        listed = self._indexed_times(sample_id)
+        if rows is None or not np.array_equal(rows["log_time_ns"], listed):
+            raise _UnvouchedError("the sample rows do not account for the samples")
+        return Samples(sample_block.columns_of(rows, self.selection.sample_fields))
+
+    def _indexed_times(self, cid: int) -> np.ndarray:
+        """The log times of ``cid``'s messages in file order, from the message indexes."""
+        times = []
+        for chunk in self.chunks:
+            e = self._message_indexes(chunk).get(cid)
+            if e is not None and len(e):
+                times.append(e[np.argsort(e[:, 1], kind="stable"), 0])
+        return np.concatenate(times).astype(np.int64) if times else np.zeros(0, np.int64)
 
     def _check_crcs(self) -> None:
         """The footer, the summary under its CRC, the data section under its CRC."""

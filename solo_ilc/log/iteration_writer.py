@@ -43,7 +43,7 @@ from mcap.writer import CompressionType, Writer
 from solo_ilc import __version__
 from solo_ilc.control.ilsmc import LawSample
 from solo_ilc.control.iteration import IlsmcLearner
-from solo_ilc.log import foxglove, names
+from solo_ilc.log import foxglove, names, sample_block
 from solo_ilc.log.background_sync import BackgroundSync
 from solo_ilc.log.feedforward import Feedforward, check_fits
 from solo_ilc.log.json_records import dumps, mavlink_json
@@ -181,6 +181,7 @@ class IterationLogWriter:
         self._first_k: int | None = None
         self._last_k: int | None = None
         self._tap = tap
+        self._block = sample_block.BlockBuffer()
         self._tapped: dict[int, str] = {}  # channel id -> topic, for the tap
         self._position: Vec3 | None = None  # the latest LOCAL_POSITION_NED
         self._flown: list[Vec3] = []
@@ -200,6 +201,11 @@ class IterationLogWriter:
             self._sample_ch = self._channel(
                 names.TOPIC_SAMPLE, "json", names.SCHEMA_SAMPLE, "jsonschema", sample_schema()
             )
+            self._block_ch = self._channel(
+                names.TOPIC_SAMPLE_BLOCK, sample_block.MESSAGE_ENCODING,
+                names.SCHEMA_SAMPLE_BLOCK, sample_block.SCHEMA_ENCODING, sample_block.layout(),
+                tap=False,  # for readers of the file; a viewer plots /ilc/sample
+            )  # fmt: skip
             self._event_ch = self._channel(
                 names.TOPIC_EVENT, "json", names.SCHEMA_EVENT, "jsonschema", event_schema()
             )
@@ -330,6 +336,7 @@ class IterationLogWriter:
             "climb_rate": self._climb[k] if climb_rate is None else climb_rate,
             "ahead": ahead,
         }
+        self._block.add(_ns(now), rec)
         self._write(self._sample_ch, dumps(rec), now)
         if self._position is not None:
             tf = foxglove.frame_transform(now, x1, self._position)
@@ -443,11 +450,20 @@ class IterationLogWriter:
         last flush; returns whether it did."""
         if now - self._last_flush < self.flush_interval:
             return False
+        self._write_block()
         self._mcap.flush()  # type: ignore[no-untyped-call]
         self._file.flush()  # in the kernel: a killed process loses nothing before this
         self._syncer.request()  # on the disk soon, without stalling the pass (a thread's)
         self._last_flush = now
         return True
+
+    def _write_block(self) -> None:
+        """The samples since the last block, as one /ilc/sample_block message in the chunk
+        that holds them (stamped with the last one's log time)."""
+        if not self._block.pending:
+            return
+        t = self._block.last_log_time_ns
+        self._mcap.add_message(self._block_ch, t, self._block.take(), t)
 
     def _sync(self) -> None:
         self._file.flush()
@@ -471,6 +487,7 @@ class IterationLogWriter:
                 "aborted",
                 "the log was closed without an outcome (the pass runner stopped)",
             )
+            self._write_block()
             span = 0 if self._first_k is None else (self._last_k or 0) - self._first_k + 1
             self._mcap.add_metadata(
                 names.META_OUTCOME,

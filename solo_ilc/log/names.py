@@ -13,9 +13,11 @@ PROFILE = ""  # no MCAP profile (ros1/ros2 do not apply)
 TOPIC_SAMPLE = "/ilc/sample"
 TOPIC_EVENT = "/ilc/event"
 TOPIC_PATH = "/ilc/path"  # waypoint missions: planned and flown position per position sample
+TOPIC_SAMPLE_BLOCK = "/ilc/sample_block"  # /ilc/sample again, as binary rows (log.sample_block)
 SCHEMA_SAMPLE = "solo_ilc.ControllerSample"
 SCHEMA_EVENT = "solo_ilc.Event"
 SCHEMA_PATH = "solo_ilc.PathSample"
+SCHEMA_SAMPLE_BLOCK = "solo_ilc.SampleRows"
 SCHEMA_RAW = "mavlink.frame"
 RAW_ENCODING = "mavlink"  # message encoding of the raw-frame channels
 

@@ -5,6 +5,7 @@ without message indexes or data CRC) gets the linear walk's verdict, word for wo
 from __future__ import annotations
 
 import random
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -191,8 +192,12 @@ def test_a_damaged_chunk_of_only_channels_replay_skips_refuses_the_log(tmp_path:
     assert fast == slow and fast.startswith(f"{p}: byte {chunk.chunk_start_offset}: chunk"), fast
 
 
-def rewrite(src_path: Path, p: Path, options: dict[str, object]) -> Path:
-    """``src_path`` copied record by record through the mcap library's Writer."""
+Edit = Callable[[str, bytes], "bytes | None"]  # (topic, payload) -> payload, None: dropped
+
+
+def rewrite(src_path: Path, p: Path, options: dict[str, object], edit: Edit | None = None) -> Path:
+    """``src_path`` copied record by record through the mcap library's Writer (each
+    message's payload through ``edit``)."""
     with open(src_path, "rb") as src, open(p, "wb") as out:
         reader = make_reader(src)
         w = Writer(out, **{"enable_data_crcs": True, **options})  # type: ignore[arg-type]
@@ -209,7 +214,9 @@ def rewrite(src_path: Path, p: Path, options: dict[str, object]) -> Path:
                 channel_ids[channel.id] = w.register_channel(
                     channel.topic, channel.message_encoding, schema_ids[schema.id]
                 )
-            w.add_message(channel_ids[channel.id], msg.log_time, msg.data, msg.publish_time)
+            data = msg.data if edit is None else edit(channel.topic, msg.data)
+            if data is not None:
+                w.add_message(channel_ids[channel.id], msg.log_time, data, msg.publish_time)
         for m in reader.iter_metadata():
             w.add_metadata(m.name, m.metadata)
         for a in reader.iter_attachments():

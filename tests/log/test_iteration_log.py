@@ -58,6 +58,9 @@ def test_the_mcap_library_reads_every_channel_with_a_schema(flown: FlownPass) ->
             names.TOPIC_PATH_FLOWN: ("json", "jsonschema"),
             names.TOPIC_FIX: ("json", "jsonschema"),
             names.TOPIC_LOG: ("json", "jsonschema"),
+            # /ilc/sample again as binary rows, for readers (log.sample_block); its schema
+            # record is the row layout in JSON
+            names.TOPIC_SAMPLE_BLOCK: ("x-solo-ilc-rows", "x-solo-ilc-layout"),
         }
         assert set(topics) == set(expected)
         for topic, (enc, schema_enc) in expected.items():

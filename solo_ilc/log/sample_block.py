@@ -1,0 +1,103 @@
+"""The /ilc/sample_block channel: a pass's controller samples again, as fixed-layout rows.
+
+/ilc/sample holds one JSON document per sample, which every viewer plots (Foxglove,
+PlotJuggler, ``mcap cat``); reading it back is a JSON parse of every field of every sample.
+For a 10-minute pass at 100 Hz that parse (pyarrow's, already the fastest we found) was
+0.35 s of replay's 0.78 s, where issue 12 asks replay to be 3x faster than pymavlink's
+1.68 s parse of the same pass's frames. So the writer also keeps each sample as a row of
+``ROW`` (little-endian, packed, the fields of /ilc/sample in its order, ``log_time_ns``
+first, a null ``S_prev`` as NaN, ``saturated`` one byte) and writes the rows gathered since
+the last one as one message whenever it closes a chunk, and at the end. The indexed reader
+takes the samples from these rows when they account for every /ilc/sample message the
+file's indexes list, at the same log times; otherwise, and always for a cut or doubtful
+log, the JSON is read (the linear walk's reference). Both give the same arrays
+(tests/log/test_sample_block.py).
+
+The schema record names the layout (``layout()``: JSON, numpy's dtype description); a
+reader that finds another layout reads the JSON instead.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import numpy as np
+
+from solo_ilc.log.schemas import SAMPLE_FIELDS
+
+MESSAGE_ENCODING = "x-solo-ilc-rows"
+SCHEMA_ENCODING = "x-solo-ilc-layout"
+
+_KINDS: dict[str, Any] = {"int": "<i8", "float": "<f8", "bool": "u1", "vec": ("<f8", (3,))}
+
+
+def _field(name: str, kind: str) -> tuple[Any, ...]:
+    t = _KINDS[kind]
+    return (name, *t) if isinstance(t, tuple) else (name, t)
+
+
+ROW = np.dtype(
+    [("log_time_ns", "<i8")] + [_field(n, kind) for n, (kind, _) in SAMPLE_FIELDS.items()]
+)
+_NAN3 = (float("nan"),) * 3
+_S_PREV = list(SAMPLE_FIELDS).index("S_prev")
+
+
+def layout() -> bytes:
+    """The schema record's data: the row layout, as numpy describes it."""
+    return json.dumps({"byte_order": "little", "row": ROW.descr}).encode()
+
+
+def layout_matches(data: bytes) -> bool:
+    try:
+        doc = json.loads(data)
+        return bool(np.dtype([tuple(f) for f in doc["row"]]) == ROW)
+    except (ValueError, TypeError, KeyError):
+        return False
+
+
+class BlockBuffer:
+    """The rows of the samples logged since the last block was taken."""
+
+    def __init__(self) -> None:
+        self._rows: list[tuple[Any, ...]] = []
+
+    def add(self, log_time_ns: int, rec: dict[str, Any]) -> None:
+        """One /ilc/sample record (its fields by name, as the JSON has them)."""
+        row = [rec[n] for n in SAMPLE_FIELDS]
+        if rec["S_prev"] is None:  # after a gap
+            row[_S_PREV] = _NAN3
+        self._rows.append((log_time_ns, *row))
+
+    @property
+    def pending(self) -> bool:
+        return bool(self._rows)
+
+    def take(self) -> bytes:
+        """The rows gathered so far (``pending``) as one message's payload; forgets them."""
+        payload = np.array(self._rows, dtype=ROW).tobytes()
+        self._rows = []
+        return payload
+
+    @property
+    def last_log_time_ns(self) -> int:
+        return int(self._rows[-1][0])
+
+
+def rows_of(payloads: list[bytes]) -> np.ndarray | None:
+    """The rows of these block messages, in order; None if one is not whole rows."""
+    if any(len(p) % ROW.itemsize for p in payloads):
+        return None
+    return np.frombuffer(b"".join(payloads), dtype=ROW)
+
+
+def columns_of(rows: np.ndarray, wanted: tuple[str, ...]) -> dict[str, Any]:
+    """The columns ``Samples`` holds (``log_time`` in s, each wanted field), as the JSON
+    reader builds them."""
+    cols: dict[str, Any] = {"log_time": rows["log_time_ns"] / 1e9}
+    for name in wanted:
+        kind = SAMPLE_FIELDS[name][0]
+        col = rows[name]
+        cols[name] = col.astype(bool) if kind == "bool" else np.array(col, dtype=col.dtype.base)
+    return cols
