@@ -66,7 +66,11 @@ fly:
   # tightly for settle_s. The residual initial error is the floor ITAE learns down to; in
   # wind a real Solo needs looser values (and the floor rises with them).
   reset_tolerance_m: 0.3
-  settle_speed: 0.05          # m/s
+  # m/s. A start velocity v0 carries through the open-loop pass as about v0 / drag of path
+  # error (drag 0.25 1/s: 0.2 m at 0.05 m/s), and differs pass to pass, so learning cannot
+  # take it out. The shipped formation's error at pass 9, 20x asked: 81x, 37x, 33x, 26x at
+  # 0.05; 55x, 60x at 0.02; 61x, 68x at 0.01, for 1-2 s more reset per pass than at 0.05.
+  settle_speed: 0.02
   settle_lean_deg: 0.1
   settle_rate_dps: 0.3
   settle_yaw_deg: 0.2
