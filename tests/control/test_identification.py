@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 from arducopter_truth import fly_paper_targets, fly_targets
+from scipy.signal import butter, sosfiltfilt
 
 from solo_ilc.config import load_config
 from solo_ilc.control.identification import (
@@ -165,6 +166,29 @@ def test_refuses_a_fit_too_poor_to_trust() -> None:
     x2n = x2 + math.radians(1.5) * rng.standard_normal(x2.shape)
     with pytest.raises(IdentificationError, match=r"NRMSE angle \d\.\d+, rate \d\.\d+ > 0\.100"):
         identify_loop(ex.offsets, x1n, x2n, dt)
+
+
+def test_gyro_vibration_above_the_learning_band_is_not_held_against_the_model() -> None:
+    """A real gyro carries vibration no loop model predicts (ArduCopter's SITL quad: pitch
+    rate NRMSE 0.133 unfiltered, 0.024 at 10 Hz): judged below ``judge_hz`` the loop is
+    identified as from a clean record; judged over every frequency it is refused."""
+    dt = 0.01
+    ex = excitation(dt, LEAN)
+    x1, x2 = fly_targets(np.asarray(ex.offsets), dt)
+    clean = identify_loop(ex.offsets, x1, x2, dt)
+    rng = np.random.default_rng(3)
+    hp = butter(4, 20.0 * 2 * dt, btype="high", output="sos")  # vibration above 20 Hz
+    buzz = sosfiltfilt(hp, math.radians(3.0) * rng.standard_normal(x2.shape), axis=0)
+    x2v = x2 + buzz
+    with pytest.raises(IdentificationError, match=r"rate \d\.\d+ > 0\.100"):
+        identify_loop(ex.offsets, x1, x2v, dt, judge_hz=math.inf)
+    judged = identify_loop(ex.offsets, x1, x2v, dt)
+    for a in judged.axes:
+        assert a.nrmse_rate < 0.05 and a.nrmse_angle < 0.02, a
+    # the loop the margin is checked over answers as the clean record's where learning acts
+    f = np.linspace(0.05, 5.0, 100)
+    got, want = judged.loop.frequency_response(f), clean.loop.frequency_response(f)
+    assert np.max(np.abs(got - want)) < 0.05 * np.max(np.abs(want))
 
 
 def test_refuses_records_too_short_or_misshapen() -> None:
