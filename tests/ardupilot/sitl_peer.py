@@ -1,0 +1,111 @@
+"""ArduPilot's own SITL as the vehicle: an ``arducopter`` binary (``ARDUPILOT_SITL``) and
+``solo-ilc fly`` started together in a network namespace of their own.
+
+ArduPilot's SITL binds its TCP ports on every interface, so it runs only where loopback is
+the sole network: ``unshare -n`` (root, or ``unshare -rn`` where user namespaces are
+allowed), loopback brought up inside, the SITL and the client in the same namespace. The
+test reads what they left in the work directory (fly's ``--json``, its run directory, the
+SITL's DataFlash logs). The SITL flies its generic quad with ArduPilot's stock copter
+defaults plus the bundled simulator's Solo attitude tune (the ``ATC_*``, ``ANGLE_MAX`` and
+``GUID_*`` of ``sitl.params``, the set shared/conformance was recorded with).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import shutil
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from sitl.params import param_table
+from sitl.vehicle.vehicle import ARDUCOPTER
+
+SITL = os.environ.get("ARDUPILOT_SITL", "")
+SKIP_REASON = (
+    "ARDUPILOT_SITL is not set: these tests fly ArduPilot's own SITL (build arducopter from "
+    "ArduPilot's source outside this repository and point ARDUPILOT_SITL at it; README, "
+    "'Flying ArduPilot's SITL')"
+)
+HOME = "-35.363261,149.165230,584,0"  # ArduPilot's CMAC, heading north
+_SHARED = ("ATC_", "ANGLE_MAX", "GUID_")
+
+
+def needs_sitl() -> pytest.MarkDecorator:
+    return pytest.mark.skipif(not SITL, reason=SKIP_REASON)
+
+
+def copter_defaults() -> Path:
+    """ArduPilot's stock SITL copter defaults, beside the binary's source tree
+    (build/sitl/bin/arducopter), or ``ARDUPILOT_DEFAULTS``."""
+    given = os.environ.get("ARDUPILOT_DEFAULTS")
+    if given:
+        return Path(given)
+    return Path(SITL).resolve().parents[3] / "Tools" / "autotest" / "default_params" / "copter.parm"
+
+
+def solo_tune(path: Path) -> Path:
+    """The bundled simulator's Solo attitude parameters as an ArduPilot .parm file."""
+    table = param_table(
+        sysid=1, sim_dt=0.01, pid=((0.0,) * 3,) * 3, hover_throttle=0.5, lockstep=False,
+        speedup=1.0, inner_loop=ARDUCOPTER,
+    )  # fmt: skip
+    lines = [f"{p.name} {p.default:g}" for p in table if p.name.startswith(_SHARED)]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@dataclass
+class SitlFlight:
+    returncode: int
+    doc: dict[str, Any] | None  # fly --json, None when it printed none
+    run: Path
+    work: Path
+    stderr: str
+
+    def dataflash_logs(self) -> list[Path]:
+        return sorted((self.work / "logs").glob("*.BIN"))
+
+
+def fly_on_sitl(
+    tmp: Path,
+    mission: Path,
+    iterations: int,
+    *args: str,
+    solo: bool = True,
+    timeout_s: float = 1800.0,
+) -> SitlFlight:
+    """``solo-ilc fly --connect tcp:127.0.0.1:5760`` against a freshly wiped SITL (its
+    stock copter defaults, with the Solo attitude tune on top unless not ``solo``)."""
+    if shutil.which("unshare") is None:
+        pytest.fail("ARDUPILOT_SITL is set but unshare(1) is missing: the SITL may not run here")
+    work = tmp / "sitl"
+    work.mkdir()
+    defaults = str(copter_defaults())
+    if solo:
+        defaults += f",{solo_tune(work / 'solo-tune.parm')}"
+    run = tmp / "run"
+    fly = [
+        sys.executable, "-m", "solo_ilc.cli", "fly", "--connect", "tcp:127.0.0.1:5760",
+        "--mission", str(mission), "--iterations", str(iterations), "--run", str(run),
+        "--json", "--no-progress", "--no-plot", *args,
+    ]  # fmt: skip
+    sitl = [SITL, "--model", "quad", "--speedup", "1", "-I0", "--wipe", "--defaults", defaults,
+            "--home", HOME]  # fmt: skip
+    script = (
+        "set -u; ip link set lo up; cd " + shlex.quote(str(work)) + "; "
+        + shlex.join(sitl) + " > sitl.out 2>&1 & sitl=$!; "
+        + shlex.join(fly) + " > fly.json 2> fly.err; rc=$?; "
+        "kill $sitl 2>/dev/null; wait $sitl 2>/dev/null; exit $rc"
+    )  # fmt: skip
+    unshare = ["unshare", "-n"] if os.geteuid() == 0 else ["unshare", "-rn"]
+    proc = subprocess.run([*unshare, "sh", "-c", script], timeout=timeout_s, check=False)
+    out = (work / "fly.json").read_text() if (work / "fly.json").exists() else ""
+    err = (work / "fly.err").read_text() if (work / "fly.err").exists() else ""
+    return SitlFlight(proc.returncode, json.loads(out) if out.strip() else None, run, work, err)
