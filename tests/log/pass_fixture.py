@@ -18,7 +18,13 @@ from solo_ilc.control.iteration import IlsmcLearner
 from solo_ilc.control.pid import PidGains, PidMemory, pid_output
 from solo_ilc.control.plant import AttitudePlant
 from solo_ilc.link.quaternion import from_euler
-from solo_ilc.log import Feedforward, IterationLogWriter, PassHeader, controller_digest
+from solo_ilc.log import (
+    Feedforward,
+    IterationLogWriter,
+    PassHeader,
+    controller_digest,
+    save_feedforward,
+)
 from solo_ilc.mission import MissionReference, load_mission
 
 REPO = Path(__file__).resolve().parents[2]
@@ -142,3 +148,13 @@ def first_feedforward(mission: MissionReference, learner: IlsmcLearner) -> Feedf
     return Feedforward.zeros(
         mission.reference, mission.digest, controller_sha256=controller_digest(learner)
     )
+
+
+def fly_sine_pass(run: Path, drop: frozenset[int]) -> FlownPass:
+    """solo-sine flown from a zero feedforward (saved beside the log) into
+    ``run/iter-0000.mcap``, the samples in ``drop`` lost."""
+    mission = solo_sine()
+    learner = make_learner(mission)
+    ff = first_feedforward(mission, learner)
+    save_feedforward(run, ff)
+    return fly_pass(run / "iter-0000.mcap", mission, learner, ff, drop=drop)

@@ -13,7 +13,14 @@ import pytest
 from mcap.reader import make_reader
 from mcap.records import Chunk
 from mcap.writer import CompressionType, IndexType, Writer
-from pass_fixture import FlownPass, first_feedforward, fly_pass, make_learner, solo_sine
+from pass_fixture import (
+    FlownPass,
+    first_feedforward,
+    fly_pass,
+    fly_sine_pass,
+    make_learner,
+    solo_sine,
+)
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from test_damaged_log import flipped, record_map
 
@@ -33,11 +40,7 @@ from solo_ilc.replay.mcap_replay import REPLAY_READ
 
 @pytest.fixture(scope="module")
 def flown(tmp_path_factory: pytest.TempPathFactory) -> FlownPass:
-    run = tmp_path_factory.mktemp("run")
-    mission = solo_sine()
-    learner = make_learner(mission)
-    ff = first_feedforward(mission, learner)
-    return fly_pass(run / "iter-0000.mcap", mission, learner, ff, drop=frozenset({5, 6, 90}))
+    return fly_sine_pass(tmp_path_factory.mktemp("run"), frozenset({5, 6, 90}))
 
 
 def same(a: IterationLog, b: IterationLog, fields: tuple[str, ...]) -> None:

@@ -12,7 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap.reader import make_reader
-from pass_fixture import FlownPass, first_feedforward, fly_pass, make_learner, solo_sine
+from pass_fixture import (
+    FlownPass,
+    first_feedforward,
+    fly_pass,
+    fly_sine_pass,
+    make_learner,
+)
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from solo_ilc.configio import ConfigError
@@ -24,19 +30,13 @@ from solo_ilc.log import (
     names,
     parse_raw_frames,
     read_iteration_log,
-    save_feedforward,
 )
 from solo_ilc.log.learning_record import learner_from_mapping
 
 
 @pytest.fixture(scope="module")
 def flown(tmp_path_factory: pytest.TempPathFactory) -> FlownPass:
-    run = tmp_path_factory.mktemp("run")
-    mission = solo_sine()
-    learner = make_learner(mission)
-    ff = first_feedforward(mission, learner)
-    save_feedforward(run, ff)
-    return fly_pass(run / "iter-0000.mcap", mission, learner, ff, drop=frozenset({7, 8, 9, 400}))
+    return fly_sine_pass(tmp_path_factory.mktemp("run"), frozenset({7, 8, 9, 400}))
 
 
 def test_the_mcap_library_reads_every_channel_with_a_schema(flown: FlownPass) -> None:

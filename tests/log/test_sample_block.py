@@ -9,7 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap.reader import make_reader
-from pass_fixture import FlownPass, first_feedforward, fly_pass, make_learner, solo_sine
+from pass_fixture import (
+    FlownPass,
+    fly_sine_pass,
+)
 from test_indexed_reader import rewrite
 
 from solo_ilc.log import Selection, names, read_selected
@@ -21,11 +24,7 @@ from solo_ilc.replay.mcap_replay import REPLAY_READ
 
 @pytest.fixture(scope="module")
 def flown(tmp_path_factory: pytest.TempPathFactory) -> FlownPass:
-    run = tmp_path_factory.mktemp("run")
-    mission = solo_sine()
-    learner = make_learner(mission)
-    ff = first_feedforward(mission, learner)
-    return fly_pass(run / "iter-0000.mcap", mission, learner, ff, drop=frozenset({5, 6, 90}))
+    return fly_sine_pass(tmp_path_factory.mktemp("run"), frozenset({5, 6, 90}))
 
 
 def _blocks(path: Path) -> list[bytes]:
