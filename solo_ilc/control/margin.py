@@ -349,6 +349,8 @@ def learning_margin(
         axes.append(m)
         if m.ok:
             advice.append("")
+        elif not m.pass_stable:
+            advice.append(_stabilising(model, gains, loop, lead, rates, i))
         else:
             remedy = _axis_remedy(lp.x[:, i], q, gains.lam, lp.f, dt, SUGGESTION_TARGET)
             advice.append(_advice(m, remedy))
@@ -419,9 +421,30 @@ def _axis_remedy(
     )
 
 
+_GAIN_SCALES = (0.5, 0.2, 0.1)  # of c and mu, tried for a law unstable within a pass
+
+
+def _stabilising(
+    model: InnerLoopModel, gains: IlsmcGains, loop: LoopModel, lead: int, rates: Rates, i: int
+) -> str:
+    """For an axis whose law is unstable within a pass: the first of c and mu scaled down
+    together that makes it stable, or that none does. Over ArduCopter 4.7's SITL quad with
+    the Solo tune, pitch stayed unstable (pole radius 1.03-1.05) from c 10, mu 5 down to
+    c 2, mu 1: advice to lower them would have sent the user round in circles."""
+    for k in _GAIN_SCALES:
+        c = tuple(k * ci for ci in gains.c)
+        trial = IlsmcGains((c[0], c[1], c[2]), k * gains.mu, gains.lam)
+        if _loops(model, trial, loop, lead, rates).radius[i] < 1.0:
+            return f"lower c or mu (c {c[i]:.3g}, mu {k * gains.mu:.3g} hold)"
+    low = _GAIN_SCALES[-1]
+    return (
+        f"no lower c or mu holds (tried down to c {low * gains.c[i]:.3g}, mu "
+        f"{low * gains.mu:.3g}): the law's model does not fit this loop; check the "
+        "identification (a noisy gyro biases the law's second-order fit) or the vehicle's tune"
+    )
+
+
 def _advice(m: AxisMargin, remedy: tuple[float | None, float | None]) -> str:
-    if not m.pass_stable:
-        return "lower c or mu"
     lam, cut = remedy
     ways = ["lower c or mu"]
     if lam is not None:

@@ -180,7 +180,8 @@ def check(
         advice = (
             "would hold with " + " or ".join(ways)
             if ways
-            else "no lambda or Q-filter makes it hold: lower arducopter.c and mu"
+            else "no lambda or Q-filter makes it hold (each failing axis above says what does, "
+            "if lower arducopter.c and mu can)"
         )
     return IdentificationResult(fit, margin, advice)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from functools import cache
 
 import numpy as np
@@ -217,6 +218,13 @@ def test_paper_gains_over_arducopter_at_dt_002_blow_up_within_ten_passes() -> No
     assert not rep.ok
     assert rep.axes[1].pass_pole_radius > 1.0  # pitch: the law over this loop is unstable
     assert "pitch: the law over this loop is unstable within a pass" in rep.message
+    # the advice names gains that do hold within a pass, checked here over the same loop
+    found = re.fullmatch(r"lower c or mu \(c ([0-9.]+), mu ([0-9.]+) hold\)", rep.advice[1])
+    assert found, rep.advice[1]
+    c, mu = float(found[1]), float(found[2])
+    assert c < PAPER_GAINS.c[1] and mu < PAPER_GAINS.mu
+    lower = Learning(IlsmcGains((c, c, c), mu, PAPER_GAINS.lam))
+    assert margin_of(ident, lower).axes[1].pass_stable
     assert rep.axes[0].factor > 5.0 and rep.axes[2].factor > 1.0
     ref = load_mission(SOLO_SINE, dt).reference
     table = learn_passes(ref, ident.second_order, Learning(PAPER_GAINS), 10)
