@@ -20,6 +20,7 @@ reader that finds another layout reads the JSON instead.
 from __future__ import annotations
 
 import json
+import struct
 from typing import Any
 
 import numpy as np
@@ -40,8 +41,14 @@ def _field(name: str, kind: str) -> tuple[Any, ...]:
 ROW = np.dtype(
     [("log_time_ns", "<i8")] + [_field(n, kind) for n, (kind, _) in SAMPLE_FIELDS.items()]
 )
+# The same layout packed a row at a time as each sample is logged: a few microseconds after
+# its target has gone out, where building the block as a numpy array at the chunk's end
+# took 0.5 ms of the event loop once a second, in the way of the next sample's target.
+_CODES = {"int": "q", "float": "d", "bool": "B", "vec": "3d"}
+_PACK = struct.Struct("<q" + "".join(_CODES[kind] for kind, _ in SAMPLE_FIELDS.values()))
+_VEC = tuple((n, kind == "vec") for n, (kind, _) in SAMPLE_FIELDS.items())
 _NAN3 = (float("nan"),) * 3
-_S_PREV = list(SAMPLE_FIELDS).index("S_prev")
+assert _PACK.size == ROW.itemsize
 
 
 def layout() -> bytes:
@@ -61,14 +68,21 @@ class BlockBuffer:
     """The rows of the samples logged since the last block was taken."""
 
     def __init__(self) -> None:
-        self._rows: list[tuple[Any, ...]] = []
+        self._rows = bytearray()
+        self._last_ns = 0
 
     def add(self, log_time_ns: int, rec: dict[str, Any]) -> None:
-        """One /ilc/sample record (its fields by name, as the JSON has them)."""
-        row = [rec[n] for n in SAMPLE_FIELDS]
-        if rec["S_prev"] is None:  # after a gap
-            row[_S_PREV] = _NAN3
-        self._rows.append((log_time_ns, *row))
+        """One /ilc/sample record (its fields by name, as the JSON has them; a null
+        vector, ``S_prev`` after a gap, as NaN)."""
+        flat: list[Any] = [log_time_ns]
+        for name, vec in _VEC:
+            v = rec[name]
+            if vec:
+                flat.extend(_NAN3 if v is None else v)
+            else:
+                flat.append(v)
+        self._rows += _PACK.pack(*flat)
+        self._last_ns = log_time_ns
 
     @property
     def pending(self) -> bool:
@@ -76,13 +90,13 @@ class BlockBuffer:
 
     def take(self) -> bytes:
         """The rows gathered so far (``pending``) as one message's payload; forgets them."""
-        payload = np.array(self._rows, dtype=ROW).tobytes()
-        self._rows = []
+        payload = bytes(self._rows)
+        self._rows = bytearray()
         return payload
 
     @property
     def last_log_time_ns(self) -> int:
-        return int(self._rows[-1][0])
+        return self._last_ns
 
 
 def rows_of(payloads: list[bytes]) -> np.ndarray | None:
