@@ -356,22 +356,18 @@ def nrmse(y: FloatArray, yhat: FloatArray) -> float:
     return math.inf if spread == 0.0 else float(np.linalg.norm(y - yhat)) / spread
 
 
-def _lowpass(x: FloatArray, hz: float, dt: float) -> FloatArray:
-    """``x`` (N, m) low-passed at ``hz`` along time, as ``_band`` does; as it is when
-    ``hz`` is at or above Nyquist."""
-    if not hz < 0.5 / dt or x.shape[0] < 16:
-        return x
-    return np.asarray(sosfiltfilt(butter(2, hz * 2.0 * dt, output="sos"), x, axis=0))
-
-
 def _band(y: FloatArray, yhat: FloatArray, hz: float, dt: float) -> tuple[FloatArray, FloatArray]:
     """Both low-passed at ``hz`` (Butterworth, second order, zero phase), for judging the
-    model where the learning acts. The learning never sees what its Q-filter (2 Hz) takes
-    out, and above 10 Hz a real gyro carries vibration and noise no loop model predicts:
-    ArduCopter 4.7's SITL quad, Solo tune, identified its pitch with held-out NRMSE angle
-    0.007 and rate 0.133 unfiltered (refused at 0.1), rate 0.024 at 10 Hz; the bundled
-    simulator's rates, which have no such content, judge the same either way."""
-    return _lowpass(y[:, None], hz, dt)[:, 0], _lowpass(yhat[:, None], hz, dt)[:, 0]
+    model where the learning acts; as they are when ``hz`` is at or above Nyquist. The
+    learning never sees what its Q-filter (2 Hz) takes out, and above 10 Hz a real gyro
+    carries vibration and noise no loop model predicts: ArduCopter 4.7's SITL quad, Solo
+    tune, identified its pitch with held-out NRMSE angle 0.007 and rate 0.133 unfiltered
+    (refused at 0.1), rate 0.024 at 10 Hz; the bundled simulator's rates, which have no
+    such content, judge the same either way."""
+    if not hz < 0.5 / dt or y.size < 16:
+        return y, yhat
+    sos = butter(2, hz * 2.0 * dt, output="sos")
+    return sosfiltfilt(sos, y), sosfiltfilt(sos, yhat)
 
 
 def _second_order(
