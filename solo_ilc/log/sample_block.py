@@ -30,22 +30,19 @@ from solo_ilc.log.schemas import SAMPLE_FIELDS
 MESSAGE_ENCODING = "x-solo-ilc-rows"
 SCHEMA_ENCODING = "x-solo-ilc-layout"
 
-_KINDS: dict[str, Any] = {"int": "<i8", "float": "<f8", "bool": "u1", "vec": ("<f8", (3,))}
-
-
-def _field(name: str, kind: str) -> tuple[Any, ...]:
-    t = _KINDS[kind]
-    return (name, *t) if isinstance(t, tuple) else (name, t)
-
-
-ROW = np.dtype(
-    [("log_time_ns", "<i8")] + [_field(n, kind) for n, (kind, _) in SAMPLE_FIELDS.items()]
-)
+# per kind of /ilc/sample field: its numpy field (type, shape) and its struct code
+_KINDS: dict[str, tuple[str, tuple[int, ...], str]] = {
+    "int": ("<i8", (), "q"),
+    "float": ("<f8", (), "d"),
+    "bool": ("u1", (), "B"),
+    "vec": ("<f8", (3,), "3d"),
+}
+_FIELDS = [("log_time_ns", "int"), *((n, kind) for n, (kind, _) in SAMPLE_FIELDS.items())]
+ROW = np.dtype([(n, _KINDS[kind][0], _KINDS[kind][1]) for n, kind in _FIELDS])
 # The same layout packed a row at a time as each sample is logged: a few microseconds after
 # its target has gone out, where building the block as a numpy array at the chunk's end
 # took 0.5 ms of the event loop once a second, in the way of the next sample's target.
-_CODES = {"int": "q", "float": "d", "bool": "B", "vec": "3d"}
-_PACK = struct.Struct("<q" + "".join(_CODES[kind] for kind, _ in SAMPLE_FIELDS.values()))
+_PACK = struct.Struct("<" + "".join(_KINDS[kind][2] for _, kind in _FIELDS))
 _VEC = tuple((n, kind == "vec") for n, (kind, _) in SAMPLE_FIELDS.items())
 _NAN3 = (float("nan"),) * 3
 assert _PACK.size == ROW.itemsize
