@@ -142,6 +142,7 @@ class _Indexed:
         self.meta_index: list[MetadataIndex] = []
         self.attach_index: list[AttachmentIndex] = []
         self.stats: Statistics | None = None
+        self._indexes: dict[int, dict[int, np.ndarray]] = {}  # by chunk offset
 
     def corrupt(self, at: int, what: str) -> CorruptLogError:
         return CorruptLogError(self.path, f"byte {at}", what)
@@ -269,7 +270,14 @@ class _Indexed:
         return counts
 
     def _message_indexes(self, chunk: ChunkIndex) -> dict[int, np.ndarray]:
-        """(log time, offset) pairs per channel of one chunk, from its message indexes."""
+        """(log time, offset) pairs per channel of one chunk, from its message indexes
+        (parsed once: the counts, the messages and the sample rows' check all ask)."""
+        known = self._indexes.get(chunk.chunk_start_offset)
+        if known is None:
+            known = self._indexes[chunk.chunk_start_offset] = self._parse_indexes(chunk)
+        return known
+
+    def _parse_indexes(self, chunk: ChunkIndex) -> dict[int, np.ndarray]:
         out: dict[int, np.ndarray] = {}
         for cid, at in chunk.message_index_offsets.items():
             if cid not in self.channels or not 0 < at <= self.size - HEADER_LEN - 6:
@@ -280,7 +288,8 @@ class _Indexed:
                 raise _UnvouchedError("a message index that is not one")
             if body + n > self.size:
                 raise _UnvouchedError("a message index past the end of the file")
-            out[cid] = np.frombuffer(self.buf, "<u8", n // 8, body).reshape(-1, 2)
+            # a copy: a view would hold the mmap open past the read
+            out[cid] = np.frombuffer(self.buf, "<u8", n // 8, body).reshape(-1, 2).copy()
         return out
 
     def _messages(self, wanted: set[int]) -> dict[int, list[LoggedMessage]]:
