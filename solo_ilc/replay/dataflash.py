@@ -11,14 +11,18 @@ object per record.
 
 Used: ATT.DesRoll/DesPitch/DesYaw (desired) and Roll/Pitch/Yaw (actual), degrees (the
 centidegree ints of older firmware are scaled by DFReader, or here where the format gives
-them as plain integers); Copter 3.1's ATT names the desired roll and pitch RollIn/PitchIn
-and the desired heading NavYaw (its YawIn is the pilot's yaw rate, not an angle); RATE.R/P/Y
-(body rates, deg/s) where logged; MODE (ModeNum, else Mode) for ``--mode``; PARM for the
-attitude loop's parameters; MSG for the firmware and frame. Times: each message's own
-TimeUS (older logs: TimeMS), seconds since boot; a MODE record without a time field
-(Copter 3.1) takes the time of the ATT record stored before it. GPS records are never a
-clock (their TimeMS is GPS time of week). The log is split into segments where the ATT
-clock jumps (``segments``). Any exception out of DFReader is a refusal naming the file.
+them as plain integers), or ANG's fields of the same names where ANG has more records:
+since 4.6 ArduCopter writes ATT at 10 Hz only and the loop-rate attitude (LOG_BITMASK's
+ATTITUDE_FAST) as ANG (the AHRS angles and the attitude controller's target, floats in
+degrees, timed at the loop's start); Copter 3.1's ATT names the desired roll and pitch
+RollIn/PitchIn and the desired heading NavYaw (its YawIn is the pilot's yaw rate, not an
+angle); RATE.R/P/Y (body rates, deg/s) where logged; MODE (ModeNum, else Mode) for
+``--mode``; PARM for the attitude loop's parameters; MSG for the firmware and frame.
+Times: each message's own TimeUS (older logs: TimeMS), seconds since boot; a MODE record
+without a time field (Copter 3.1) takes the time of the ATT record stored before it. GPS
+records are never a clock (their TimeMS is GPS time of week). The log is split into
+segments where the attitude's (ATT's or ANG's) clock jumps (``segments``). Any exception
+out of DFReader is a refusal naming the file.
 """
 
 from __future__ import annotations
@@ -264,9 +268,9 @@ def _damage(log: Any, att_offsets: NDArray[np.int64], att_t: FloatArray) -> tupl
 
 
 def _angle_columns(log: Any, fmt: Any, names: tuple[str, ...]) -> dict[str, FloatArray]:
-    """ATT angle columns in degrees: DFReader scales centidegree 'c'/'C' fields; a plain
-    integer field is centidegrees too (ATT never logs whole degrees)."""
-    cols = columns(log, "ATT", names)
+    """ATT (or ANG) angle columns in degrees: DFReader scales centidegree 'c'/'C' fields;
+    a plain integer field is centidegrees too (ATT never logs whole degrees)."""
+    cols = columns(log, fmt.name, names)
     for name in names:
         if fmt.msg_fmts[fmt.colhash[name]] in _PLAIN_INTS and not name.startswith("Time"):
             cols[name] = cols[name] * 0.01
@@ -278,6 +282,17 @@ def _desired_fields(att_fmt: Any) -> tuple[str, ...] | None:
         if all(c in att_fmt.colhash for c in names):
             return names
     return None
+
+
+def _attitude_message(log: Any) -> str:
+    """ATT, or ANG where it carries the attitude and its target in more records (4.6 and
+    later with ATTITUDE_FAST: ANG at the loop rate, ATT at 10 Hz)."""
+    ang = _usable(log, "ANG", (*ATT_FIELDS, *DES_FIELDS))
+    att_id = log.name_to_id.get("ATT")
+    att_n = int(log.counts[att_id]) if att_id is not None else 0
+    if ang is not None and int(log.counts[log.name_to_id["ANG"]]) > att_n:
+        return "ANG"
+    return "ATT"
 
 
 def _offsets(log: Any, name: str) -> IntArray:
@@ -347,7 +362,8 @@ def read_dataflash(path: str | Path) -> FlightLog:
                 read=refused,
             )
         _check_formats(log, p)
-        att_fmt = log.formats[log.name_to_id["ATT"]]
+        att_name = _attitude_message(log)
+        att_fmt = log.formats[log.name_to_id[att_name]]
         des_fields = _desired_fields(att_fmt)
         lacking = [c for c in ATT_FIELDS if c not in att_fmt.colhash]
         if des_fields is None or lacking:
@@ -360,26 +376,28 @@ def read_dataflash(path: str | Path) -> FlightLog:
                 "against",
                 read=refused,
             )
-        tcol, scale = _time_column(att_fmt, "ATT", p)
+        tcol, scale = _time_column(att_fmt, att_name, p)
         att = _angle_columns(log, att_fmt, (tcol, *ATT_FIELDS, *des_fields))
         t = att[tcol] * scale
         att_offsets = att["_offset"].astype(np.int64)
         actual = Series(
-            "ATT.Roll/Pitch/Yaw", t, np.radians(_stack(att, ATT_FIELDS)), True, att_offsets
+            f"{att_name}.Roll/Pitch/Yaw", t, np.radians(_stack(att, ATT_FIELDS)), True, att_offsets
         )
         desired = Series(
-            "ATT." + "/".join(des_fields),
+            f"{att_name}." + "/".join(des_fields),
             t,
             np.radians(_stack(att, des_fields)),
             True,
             att_offsets,
         )
         rates = None
+        faster = " (more records than ATT: its loop-rate attitude)" if att_name == "ANG" else ""
         sources = {
-            "attitude": "ATT.Roll, Pitch, Yaw (deg)",
-            "desired": f"ATT.{', '.join(des_fields)} (deg): the attitude controller's target",
+            "attitude": f"{att_name}.Roll, Pitch, Yaw (deg){faster}",
+            "desired": f"{att_name}.{', '.join(des_fields)} (deg): the attitude controller's "
+            "target",
             "rates": "forward difference of the resampled angles (no RATE messages)",
-            "time": f"ATT.{tcol}",
+            "time": f"{att_name}.{tcol}",
         }
         rid = log.name_to_id.get("RATE")
         if rid is not None and log.counts[rid]:

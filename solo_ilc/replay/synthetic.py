@@ -47,6 +47,10 @@ FMT_TYPE = 0x80
 # ArduCopter 4.x layouts (libraries/AP_AHRS/LogStructure.h, AP_Logger/LogStructure.h).
 ATT_CENTIDEG = ("QccccCCCCB", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw,ErrRP,ErrYaw,AEKF")
 ATT_FLOAT = ("QffffffB", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw,AEKF")  # 4.5+
+# 4.6 and later (AC_AttitudeControl/LogStructure.h): ATT is written at 10 Hz whatever
+# LOG_BITMASK says; the loop-rate attitude (ATTITUDE_FAST, or MED's 10 Hz) is ANG.
+ANG = ("Qfffffff", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw,Dt")
+ATT_HZ_46 = 10.0
 RATE = ("Qffffffffffff", "TimeUS,RDes,R,ROut,PDes,P,POut,YDes,Y,YOut,ADes,A,AOut")
 MODE = ("QMBB", "TimeUS,Mode,ModeNum,Rsn")
 PARM = ("QNff", "TimeUS,Name,Value,Default")
@@ -187,17 +191,24 @@ def _wrap360(deg: FloatArray) -> FloatArray:
     return np.mod(deg, 360.0)
 
 
-Layout = Literal["4", "4.5", "3.3", "3.1"]
+Layout = Literal["4", "4.5", "4.6", "3.3", "3.1"]
 _LAYOUTS: dict[str, dict[str, tuple[str, str]]] = {
     "4": {"MSG": MSG, "PARM": PARM, "MODE": MODE, "ATT": ATT_CENTIDEG, "RATE": RATE, "POS": POS},
     "4.5": {"MSG": MSG, "PARM": PARM, "MODE": MODE, "ATT": ATT_FLOAT, "RATE": RATE, "POS": POS},
+    "4.6": {
+        "MSG": MSG, "PARM": PARM, "MODE": MODE, "ATT": ATT_FLOAT, "ANG": ANG, "RATE": RATE,
+        "POS": POS,
+    },
     "3.3": {
         "MSG": MSG_33, "PARM": PARM_33, "MODE": MODE_33, "ATT": ATT_33, "RATE": RATE_33,
         "GPS": GPS_33,
     },
     "3.1": {"MSG": MSG_33, "PARM": PARM_33, "MODE": MODE_31, "ATT": ATT_31, "GPS": GPS_31},
 }  # fmt: skip
-_FIRMWARE = {"4": "ArduCopter V4.0.7", "4.5": "ArduCopter V4.5.7", "3.3": "APM:Copter V3.3"}
+_FIRMWARE = {
+    "4": "ArduCopter V4.0.7", "4.5": "ArduCopter V4.5.7", "4.6": "ArduCopter V4.7.0-dev",
+    "3.3": "APM:Copter V3.3",
+}  # fmt: skip
 
 
 def _stamp(layout: str, t: float) -> tuple[int, ...]:
@@ -207,7 +218,7 @@ def _stamp(layout: str, t: float) -> tuple[int, ...]:
 
 def _att_row(layout: str, d: FloatArray, a: FloatArray) -> list[Any]:
     """ATT's fields after the time, from desired and actual attitude (deg, yaw in 0..360)."""
-    if layout == "4.5":
+    if layout in ("4.5", "4.6"):
         return [d[0], a[0], d[1], a[1], d[2], a[2], 1]
     c = [int(v) for v in np.round(np.array([d[0], a[0], d[1], a[1], d[2], a[2]]) * 100)]
     c[4], c[5] = c[4] % 36000, c[5] % 36000
@@ -243,7 +254,14 @@ def _records(
     des = np.degrees(flight.desired[k])
     act = np.degrees(flight.actual[k])
     des[2], act[2] = des[2] % 360.0, act[2] % 360.0
-    w.write("ATT", *_stamp(layout, t), *_att_row(layout, des, act))
+    if layout == "4.6":  # ANG every sample, ATT at 10 Hz (the first sample of each tenth)
+        dt = float(flight.t[1] - flight.t[0]) if flight.t.shape[0] > 1 else 0.0
+        w.write("ANG", *_stamp(layout, t), des[0], act[0], des[1], act[1], des[2], act[2], dt)
+        tenth = math.floor(t * ATT_HZ_46 + 1e-9)
+        if k == 0 or tenth != math.floor(float(flight.t[k - 1]) * ATT_HZ_46 + 1e-9):
+            w.write("ATT", *_stamp(layout, t), *_att_row(layout, des, act))
+    else:
+        w.write("ATT", *_stamp(layout, t), *_att_row(layout, des, act))
     if rate and "RATE" in _LAYOUTS[layout]:
         r = np.degrees(flight.rates[k])
         us = _stamp(layout, t + 50e-6)
@@ -285,7 +303,8 @@ def write_bin(
 ) -> Path:
     """A DataFlash log of ``flight``: MSG, PARM, MODE, ATT and RATE (and GPS, timed by GPS
     week time, in the 3.x layouts), in time order. ``layout``: 4.0-4.4 (centidegree ints,
-    TimeUS), 4.5 (floats; or ``float_att``), 3.3 (TimeMS), 3.1 (TimeMS, RollIn/PitchIn/
+    TimeUS), 4.5 (floats; or ``float_att``), 4.6 and later (the flight in ANG, ATT at its
+    10 Hz only), 3.3 (TimeMS), 3.1 (TimeMS, RollIn/PitchIn/
     NavYaw, a MODE without time, no RATE). ``wrap_at``: stored as a circular log's copy
     is, the records from that time on first, then the older ones (the clock jumps back).
     ``track``: where the vehicle was, each sample stored with the attitude records of its

@@ -133,6 +133,29 @@ def test_a_bin_round_trips_into_the_expected_arrays_and_feedforward(
     assert np.max(np.abs(np.degrees(trace.x1 - truth))) < 0.01
 
 
+def test_a_4_6_log_is_replayed_from_its_loop_rate_ang_not_its_10_hz_att(
+    tmp_path: Path, solo_config: SoloConfig
+) -> None:
+    """Since ArduCopter 4.6 ATT is written at 10 Hz whatever LOG_BITMASK says, and the
+    loop-rate attitude (ATTITUDE_FAST) is ANG: the same flight logged the 4.5 way (ATT at
+    400 Hz) and the 4.6 way (ANG at 400 Hz, ATT at 10 Hz) replays to the same feedforward."""
+    flight = simulated_flight(20.0, 400.0)
+    old = read_dataflash(write_bin(tmp_path / "45.bin", flight, layout="4.5"))
+    new = read_dataflash(write_bin(tmp_path / "46.bin", flight, layout="4.6"))
+    t, _ = dfreader_columns(tmp_path / "46.bin", "ATT", ("Roll",))
+    assert 0.09 < float(np.median(np.diff(t))) < 0.11, "the 4.6 log's ATT is at 10 Hz"
+    assert new.attitude.name == "ANG.Roll/Pitch/Yaw" and new.sources["attitude"].startswith("ANG")
+    assert new.desired.name == "ANG.DesRoll/DesPitch/DesYaw"
+    for a, b in ((old.attitude, new.attitude), (old.desired, new.desired)):
+        np.testing.assert_array_equal(a.t, b.t)
+        np.testing.assert_array_equal(a.v, b.v)
+    opts = FlightOptions(window="6:20", model="config")
+    ff_old = replay_flight(old, solo_config, opts).feedforward
+    ff_new = replay_flight(new, solo_config, opts).feedforward
+    np.testing.assert_array_equal(ff_new.u_ilc, ff_old.u_ilc)
+    assert np.max(np.abs(ff_new.u_ilc)) > 1e-3
+
+
 def test_yaw_through_180_degrees_is_unwrapped_before_interpolating(
     tmp_path: Path, flight: Flight, solo_config: SoloConfig
 ) -> None:
