@@ -14,8 +14,9 @@ import argparse
 from pathlib import Path
 
 
-def add_flight_arguments(p: argparse.ArgumentParser) -> None:
-    """The options that say how to read a .bin/.tlog flight (shared with ``report``)."""
+def add_flight_arguments(p: argparse.ArgumentParser, *, learning_from: bool = False) -> None:
+    """The options that say how to read a .bin/.tlog flight (shared with ``report``; replay's
+    own: ``--learning-from``)."""
     g = p.add_argument_group(".bin/.tlog flights")
     where = g.add_mutually_exclusive_group()
     where.add_argument("--window", metavar="START:END", help="the pass, in log seconds (boot)")
@@ -48,6 +49,15 @@ def add_flight_arguments(p: argparse.ArgumentParser) -> None:
         help="the inner-loop model (default auto: identified from the window where it excites "
         "the loop, else ArduCopter's cascade from the log's parameters)",
     )
+    if learning_from:
+        g.add_argument(
+            "--learning-from",
+            type=Path,
+            metavar="PASS.mcap",
+            help="learn with the model, gains and filters this fly pass log recorded (the same "
+            "pass, in the vehicle's own log) instead of a model chosen from the flight; needs "
+            "--mission; u_ilc_j defaults to the one that pass flew",
+        )
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -67,7 +77,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="list a .bin/.tlog's segments, modes, streams, loop parameters and replayable "
         "windows instead of replaying it",
     )
-    add_flight_arguments(p)
+    add_flight_arguments(p, learning_from=True)
 
 
 def run(args: argparse.Namespace) -> int:

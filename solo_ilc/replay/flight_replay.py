@@ -27,8 +27,9 @@ from solo_ilc.config import SoloConfig
 from solo_ilc.control.ilsmc import tracking_errors
 from solo_ilc.control.iteration import IlsmcLearner
 from solo_ilc.control.reference import Reference
-from solo_ilc.log import Feedforward, controller_digest
+from solo_ilc.log import Feedforward, IterationLog, controller_digest, names
 from solo_ilc.log.feedforward import check_fits
+from solo_ilc.log.learning_record import learner_from_mapping
 from solo_ilc.mission import MissionReference, StartState
 from solo_ilc.mission.mission_reference import reference_digest
 from solo_ilc.replay.errors import ReplayError
@@ -194,21 +195,52 @@ def _stream_warnings(
     return out
 
 
-def _learning(choice: LoopChoice, learner: IlsmcLearner, j: int) -> dict[str, Any]:
-    c = choice.controller
+def _learning(learner: IlsmcLearner, j: int) -> dict[str, Any]:
+    g = learner.gains
     return {
-        "c": list(c.c),
-        "mu": c.mu,
-        "lambda": c.lam,
-        "u_ilc_limit": c.u_ilc_limit,
-        "lead": c.learning_lead,
-        "qfilter_hz": c.qfilter_hz,
+        "c": list(g.c),
+        "mu": g.mu,
+        "lambda": g.lam,
+        "u_ilc_limit": learner.u_ilc_limit,
+        "lead": learner.lead,
+        "qfilter_hz": learner.qfilter_hz,
         "axis_lambda": learner.axis_lam,
         "axis_qfilter_hz": learner.axis_qfilter_hz,
         "qfilter_edges": learner.qfilter_edges,
-        "rates": choice.rates,
+        "rates": learner.rates,
         "from_iteration": j,
     }
+
+
+def _recorded_learner(
+    learning: tuple[Path, IterationLog], ref: Reference, digest: str, start: Start | None
+) -> tuple[IlsmcLearner, dict[str, Any]]:
+    """The learner a fly pass log recorded (its model, gains and filters, as fly learned
+    after that pass), over this replay's reference, which must be the one it flew."""
+    path, rec = learning
+    if start is None:
+        raise ReplayError(
+            path, "--learning-from", "needs --mission: the pass log's setup learns against "
+            "the reference it flew, the mission's, not the log's desired attitude",
+        )  # fmt: skip
+    flown = str(rec.meta(names.META_MISSION).get("reference_sha256", ""))
+    if flown != digest:
+        raise ReplayError(
+            path,
+            "--learning-from",
+            f"flew another reference (sha256 {flown[:12]}) than {start.mission.name} from "
+            f"this window (sha256 {digest[:12]}): another mission, or another yaw anchor",
+        )
+    learner = learner_from_mapping(rec.meta(names.META_LEARNING), ref, rec.feedforward.u_ilc, path)
+    model = {
+        "source": "pass log",
+        "reason": f"the learning setup fly recorded in {path.name} (--learning-from)",
+        "kind": type(learner.model).__name__,
+        "gain": list(learner.model.gain()),
+        "learn_axes": list(learner.learn_axes),
+        "rates": learner.rates,
+    }
+    return learner, model
 
 
 def _resume(
@@ -318,9 +350,12 @@ def replay_flight(
     *,
     start: Start | None = None,
     feedforward: tuple[Path, Feedforward] | None = None,
+    learning: tuple[Path, IterationLog] | None = None,
 ) -> ReplayResult:
     """u_ilc_{j+1} from one flight; refuses (``ReplayError``) rather than learn from a window
-    that is damaged (unless ``options.partial``), empty, or would diverge."""
+    that is damaged (unless ``options.partial``), empty, or would diverge. ``learning``: a
+    fly pass log whose recorded learning setup to learn with (fly's model and gains, for a
+    .bin of the same flight), in place of a model chosen from the log."""
     dt = config.controller.dt if start is None else start.mission.dt
     full = log
     log, window = choose_window(log, options.window, options.mode, options.segment)
@@ -349,12 +384,21 @@ def replay_flight(
         raise ReplayError(log.path, "window", "no sample in the window has every stream valid")
     u_filled = fill_for_reference(xd, okd) if np.any(okd) else np.array(ref.x1d)
     bandwidth = _bandwidth(r_att, r_des)
-    arrays = PassArrays(ref.x1d, u_filled[:n], x1[:n], x2[:n], dt, valid & okd[:n], bandwidth["hz"])
-    choice = choose_model(options.model, log.params, config, arrays, log.path)
-    check_gain(choice, log.path)
-    c = choice.controller
-    learner = _learner(choice, ref, log.params.get("ANGLE_MAX"))
-    warnings = [*choice.warnings, *_stream_warnings(log, bandwidth, c.qfilter_hz)]
+    if learning is None:
+        arrays = PassArrays(
+            ref.x1d, u_filled[:n], x1[:n], x2[:n], dt, valid & okd[:n], bandwidth["hz"]
+        )
+        choice = choose_model(options.model, log.params, config, arrays, log.path)
+        check_gain(choice, log.path)
+        learner = _learner(choice, ref, log.params.get("ANGLE_MAX"))
+        warnings = list(choice.warnings)
+        model_details = choice.as_dict()
+    else:
+        learner, model_details = _recorded_learner(learning, ref, digest, start)
+        warnings = []
+        if feedforward is None:  # u_ilc_j: the one the pass log flew
+            feedforward = (learning[0], learning[1].feedforward)
+    warnings += _stream_warnings(log, bandwidth, learner.qfilter_hz)
     j = 0 if feedforward is None else _resume(learner, feedforward, ref, digest, warnings)
     u_next, S = learner.next_feedforward(x1[:n], x2[:n], valid)
     if not np.all(np.isfinite(u_next)):
@@ -413,8 +457,8 @@ def replay_flight(
         "reference": "the mission's, from the window start"
         if start is not None
         else "the logged desired attitude",
-        "model": choice.as_dict(),
-        "learning": _learning(choice, learner, j),
+        "model": model_details,
+        "learning": _learning(learner, j),
     }
     return ReplayResult(
         feedforward=ff,

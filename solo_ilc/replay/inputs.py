@@ -9,7 +9,7 @@ from typing import Literal
 
 from solo_ilc.config import DEFAULT_CONFIG, load_config
 from solo_ilc.configio import ConfigError
-from solo_ilc.log import load_feedforward
+from solo_ilc.log import load_feedforward, read_iteration_log
 from solo_ilc.mission import MissionLimits, load_mission
 from solo_ilc.replay.dataflash import read_dataflash
 from solo_ilc.replay.flight import FlightLog
@@ -47,8 +47,10 @@ def replay_logs(
     config_path: Path | None = None,
     mission_path: Path | None = None,
     feedforward_path: Path | None = None,
+    learning_path: Path | None = None,
 ) -> ReplayResult:
-    """Our MCAP logs of one run (in iteration order), or one .bin/.tlog flight."""
+    """Our MCAP logs of one run (in iteration order), or one .bin/.tlog flight
+    (``learning_path``: a fly pass log whose learning setup to learn it with)."""
     if not paths:
         raise ConfigError("LOG", "", "give at least one log")
     kinds = [log_kind(p) for p in paths]
@@ -62,6 +64,7 @@ def replay_logs(
             "--config": config_path,
             "--mission": mission_path,
             "--feedforward": feedforward_path,
+            "--learning-from": learning_path,
             "--model": None if opts.model == "auto" else opts.model,
         }
         for name, value in flight_options.items():
@@ -80,11 +83,20 @@ def replay_logs(
     feedforward = None
     if feedforward_path is not None:
         feedforward = (feedforward_path, load_feedforward(feedforward_path))
+    learning = None
+    if learning_path is not None:
+        if log_kind(learning_path) != "mcap":
+            raise ConfigError(learning_path, "--learning-from", "takes a fly pass log (.mcap)")
+        if opts.model != "auto":
+            raise ConfigError("--model", "", "the model is the pass log's with --learning-from")
+        learning = (learning_path, read_iteration_log(learning_path, decode_mavlink=False))
     start = None
     if mission_path is not None:
         mission = load_mission(
             mission_path, config.controller.dt, MissionLimits.from_params(log.params)
         )
         anchor = None if feedforward is None else feedforward[1].meta.get("yaw0")
+        if learning is not None and mission.start.yaw_relative:
+            anchor = learning[1].reference()[2].yaw  # the heading that pass was anchored at
         start = Start(mission, None if anchor is None else float(anchor))
-    return replay_flight(log, config, opts, start=start, feedforward=feedforward)
+    return replay_flight(log, config, opts, start=start, feedforward=feedforward, learning=learning)

@@ -85,7 +85,7 @@ def _list(args: argparse.Namespace) -> int:
     try:
         if len(args.logs) != 1 or log_kind(args.logs[0]) == "mcap":
             raise ConfigError("--list", "", "lists one .bin or .tlog flight log")
-        for name in ("out", "window", "mode", "segment", "mission", "feedforward"):
+        for name in ("out", "window", "mode", "segment", "mission", "feedforward", "learning_from"):
             if getattr(args, name) is not None:
                 raise ConfigError("--list", "", f"takes no --{name}: it only lists the log")
         doc = inventory(read_flight(args.logs[0]))
@@ -108,6 +108,7 @@ def run(args: argparse.Namespace) -> int:
             config_path=args.config,
             mission_path=args.mission,
             feedforward_path=args.feedforward,
+            learning_path=getattr(args, "learning_from", None),
         )
         written = None
         if args.out is not None:

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 from pymavlink import mavutil
+from replay_run import REPO, learner_for, solo_sine
 
 from solo_ilc.cli import main
 from solo_ilc.config import SoloConfig
@@ -22,7 +23,7 @@ from solo_ilc.control.inner_model import PaperCascadeModel
 from solo_ilc.control.iteration import IlsmcLearner
 from solo_ilc.control.pid import PidGains
 from solo_ilc.control.reference import Reference
-from solo_ilc.log import load_feedforward
+from solo_ilc.log import load_feedforward, read_iteration_log
 from solo_ilc.replay import FlightOptions, ReplayError, replay_flight
 from solo_ilc.replay.dataflash import read_dataflash
 from solo_ilc.replay.synthetic import (
@@ -30,6 +31,7 @@ from solo_ilc.replay.synthetic import (
     MODE,
     DataflashWriter,
     Flight,
+    fly_logged_run,
     simulated_flight,
     write_bin,
 )
@@ -154,6 +156,53 @@ def test_a_4_6_log_is_replayed_from_its_loop_rate_ang_not_its_10_hz_att(
     ff_new = replay_flight(new, solo_config, opts).feedforward
     np.testing.assert_array_equal(ff_new.u_ilc, ff_old.u_ilc)
     assert np.max(np.abs(ff_new.u_ilc)) > 1e-3
+
+
+def test_the_vehicles_own_log_of_a_fly_pass_learns_what_fly_learned_with_its_setup(
+    tmp_path: Path, solo_config: SoloConfig
+) -> None:
+    """Two passes of a fly run, the second logged by the vehicle too (ANG and RATE at the
+    pass's rate, 4.6's layout): with --learning-from that pass's log (fly's model and
+    gains, which a .bin does not hold) and the run's mission, replay gives the feedforward
+    fly stored, to the float32 the DataFlash log stores its degrees in."""
+    mission = solo_sine()
+    run = tmp_path / "run"
+    run.mkdir()
+    flown = fly_logged_run(run, mission, learner_for(mission, solo_config), solo_config, 2)[1]
+    log = read_iteration_log(flown.path)
+    tb = log.samples.time_boot_ms
+    n = mission.n
+    assert tb.shape == (n,)
+    # the vehicle's log goes on (hovering where the pass ended) past the pass's end
+    t = (tb[0] + 20.0 * np.arange(n + 50)) / 1000.0
+    ext = np.r_[np.arange(n), np.full(50, n - 1)]
+    x2 = np.concatenate([flown.x2, np.zeros((50, 3))])
+    flight = Flight(t, mission.reference.x1d[ext], flown.x1[ext], x2)
+    bin_path = write_bin(tmp_path / "vehicle.bin", flight, layout="4.6")
+    config = tmp_path / "solo.yaml"
+    text = (REPO / "config" / "solo.yaml").read_text()
+    config.write_text(text.replace("  dt: 0.01 ", "  dt: 0.02 "))
+    start = tb[0] / 1000.0
+    out = tmp_path / "ff.npz"
+    argv = ["replay", str(bin_path), "--window", f"{start}:{start + 20.5}", "--config", str(config)]
+    argv += ["--mission", str(REPO / "missions" / "solo-sine.yaml"), "--out", str(out)]
+    assert main([*argv, "--learning-from", str(run / "iter-0001.mcap")]) == 0
+    stored = load_feedforward(run / "feedforward-0002.npz")
+    replayed = load_feedforward(out)
+    assert replayed.iteration == stored.iteration == 2
+    assert replayed.controller_sha256 == stored.controller_sha256, "fly's learning setup"
+    # float32 degrees: 2^-24 relative, 1e-8 rad on these angles and 1e-7 rad/s on the
+    # rates; through S (c 20, over dt 0.02) and the model's gain the term moves < 1e-6 rad
+    diff = float(np.max(np.abs(replayed.u_ilc - stored.u_ilc)))
+    assert diff < 1e-6, diff
+    assert np.max(np.abs(stored.u_ilc)) > 1e-4
+    # without the pass log replay learns through a model and gains of its own (here the
+    # configuration's): not fly's feedforward
+    own = tmp_path / "own.npz"
+    assert main([*argv[:-2], "--out", str(own), "--model", "config"]) == 0
+    theirs = load_feedforward(own)
+    assert theirs.controller_sha256 != stored.controller_sha256
+    assert float(np.max(np.abs(theirs.u_ilc - stored.u_ilc))) > 100 * diff
 
 
 def test_yaw_through_180_degrees_is_unwrapped_before_interpolating(
