@@ -16,8 +16,10 @@ import json
 import os
 import shlex
 import shutil
+import signal
 import subprocess
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -80,32 +82,50 @@ def fly_on_sitl(
     *args: str,
     solo: bool = True,
     timeout_s: float = 1800.0,
+    connect: str = "tcp:127.0.0.1:5760",
+    beside: Sequence[str] = (),
+    defaults: Sequence[Path] = (),
 ) -> SitlFlight:
-    """``solo-ilc fly --connect tcp:127.0.0.1:5760`` against a freshly wiped SITL (its
-    stock copter defaults, with the Solo attitude tune on top unless not ``solo``)."""
+    """``solo-ilc fly --connect CONNECT`` against a freshly wiped SITL (its stock copter
+    defaults, with the Solo attitude tune on top unless not ``solo``). ``beside``: a
+    command started in the same namespace once the SITL is, before fly (its output in
+    ``beside.out``), and waited for after fly has exited: a second client of the SITL,
+    or something in fly's path (``connect``). ``defaults``: more .parm files, loaded
+    last. Past ``timeout_s`` every process of the namespace is killed."""
     if shutil.which("unshare") is None:
         pytest.fail("ARDUPILOT_SITL is set but unshare(1) is missing: the SITL may not run here")
     work = tmp / "sitl"
     work.mkdir()
-    defaults = str(copter_defaults())
+    files = [str(copter_defaults())]
     if solo:
-        defaults += f",{solo_tune(work / 'solo-tune.parm')}"
+        files.append(str(solo_tune(work / "solo-tune.parm")))
+    files += [str(d) for d in defaults]
     run = tmp / "run"
     fly = [
-        sys.executable, "-m", "solo_ilc.cli", "fly", "--connect", "tcp:127.0.0.1:5760",
+        sys.executable, "-m", "solo_ilc.cli", "fly", "--connect", connect,
         "--mission", str(mission), "--iterations", str(iterations), "--run", str(run),
         "--json", "--no-progress", "--no-plot", *args,
     ]  # fmt: skip
-    sitl = [SITL, "--model", "quad", "--speedup", "1", "-I0", "--wipe", "--defaults", defaults,
-            "--home", HOME]  # fmt: skip
+    sitl = [SITL, "--model", "quad", "--speedup", "1", "-I0", "--wipe",
+            "--defaults", ",".join(files), "--home", HOME]  # fmt: skip
+    side = (shlex.join(beside) + " > beside.out 2>&1 & side=$!; ") if beside else ""
     script = (
         "set -u; ip link set lo up; cd " + shlex.quote(str(work)) + "; "
-        + shlex.join(sitl) + " > sitl.out 2>&1 & sitl=$!; "
+        + shlex.join(sitl) + " > sitl.out 2>&1 & sitl=$!; " + side
         + shlex.join(fly) + " > fly.json 2> fly.err; rc=$?; "
-        "kill $sitl 2>/dev/null; wait $sitl 2>/dev/null; exit $rc"
+        + ("wait $side; " if beside else "")
+        + "kill $sitl 2>/dev/null; wait $sitl 2>/dev/null; exit $rc"
     )  # fmt: skip
     unshare = ["unshare", "-n"] if os.geteuid() == 0 else ["unshare", "-rn"]
-    proc = subprocess.run([*unshare, "sh", "-c", script], timeout=timeout_s, check=False)
+    # a session of its own: unshare execs sh, whose children (the SITL, fly, ``beside``)
+    # share its process group, so a timeout kills them all, not only sh
+    proc = subprocess.Popen([*unshare, "sh", "-c", script], start_new_session=True)
+    try:
+        returncode = proc.wait(timeout=timeout_s)
+    except BaseException:  # the timeout, or pytest's own (pytest-timeout) interrupting
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        raise
     out = (work / "fly.json").read_text() if (work / "fly.json").exists() else ""
     err = (work / "fly.err").read_text() if (work / "fly.err").exists() else ""
-    return SitlFlight(proc.returncode, json.loads(out) if out.strip() else None, run, work, err)
+    return SitlFlight(returncode, json.loads(out) if out.strip() else None, run, work, err)

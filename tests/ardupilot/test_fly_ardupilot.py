@@ -16,7 +16,8 @@ from sitl_peer import fly_on_sitl, needs_sitl
 
 from solo_ilc.config import REPO_ROOT
 
-pytestmark = [needs_sitl(), pytest.mark.slow]
+# 10 passes in real time, 11 min a mission: pyproject's pytest timeout (300 s) would kill it
+pytestmark = [needs_sitl(), pytest.mark.slow, pytest.mark.timeout(1800)]
 PASSES = 10
 
 
