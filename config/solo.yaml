@@ -62,6 +62,8 @@ preflight:                    # a vehicle that is not ready yet (its start-up: I
 fly:
   pass_mode: GUIDED           # GUIDED: no mode change between the reset and the pass
   position_rate_hz: 10.0      # LOCAL/GLOBAL_POSITION streams for the reset
+  heartbeat_rate_hz: 10.0     # ArduCopter tells a disarm only in its next heartbeat (1 Hz):
+                              # asked faster, a pass ends within 0.1 s of one, not 1 s
   # Same initial condition every pass (ILC needs it): the start point, then settled this
   # tightly for settle_s. The residual initial error is the floor ITAE learns down to; in
   # wind a real Solo needs looser values (and the floor rises with them).

@@ -221,8 +221,11 @@ class Commands:
         if msg_id not in face.telemetry.builders or msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             self.refuse(f"No ap_message for mavlink id ({msg_id})")
             return results.DENIED
-        if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
-            return results.ACCEPTED  # always 1 Hz
+        if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:  # 0 is its default 1 Hz, -1 stops it
+            us = HEARTBEAT_US if interval == 0 else max(int(interval), face.vehicle.tick_us)
+            streams = face.link_streams(c.link)
+            streams.set_heartbeat_interval(0 if interval < 0 else us, face.vehicle.time_us)
+            return results.ACCEPTED
         # -1 disables, 0 is the default rate (0 for every stream here)
         us = 0 if interval <= 0 else max(int(interval), face.vehicle.tick_us)
         face.link_streams(c.link).set_interval(msg_id, us, face.vehicle.time_us)
@@ -233,7 +236,7 @@ class Commands:
         if msg_id not in self.face.telemetry.builders:
             return results.DENIED
         if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
-            us = HEARTBEAT_US
+            us = self.face.link_streams(c.link).heartbeat_us
         else:
             us = self.face.link_streams(c.link).interval_us.get(msg_id, 0)
         self.replies.append(M.MAVLink_message_interval_message(msg_id, us if us else -1))

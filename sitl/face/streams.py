@@ -1,7 +1,9 @@
 """Message streams per link: MAV_CMD_SET_MESSAGE_INTERVAL and REQUEST_DATA_STREAM.
 
 Like ArduPilot, rates are per channel (per link) and a telemetry stream starts at rate 0:
-a client must ask. HEARTBEAT goes out at 1 Hz on every link regardless. Emission times
+a client must ask. HEARTBEAT goes out at 1 Hz on every link unless that link asks for
+another interval (ArduPilot 4.x schedules it as any other message: SET_MESSAGE_INTERVAL
+sets it, 0 restores the 1 Hz, -1 stops it). Emission times
 sit on a grid of the interval since boot (docs/link.md: 10 ms and 20 ms periods exact),
 quantised to the loop tick.
 """
@@ -46,6 +48,7 @@ class LinkStreams:
         self.next_due: dict[int, int] = {}
         self.next_any = NEVER
         self.next_heartbeat = 0
+        self.heartbeat_us = HEARTBEAT_US  # 0: stopped (SET_MESSAGE_INTERVAL -1)
 
     def set_interval(self, msg_id: int, interval_us: int, now_us: int) -> None:
         if interval_us <= 0:
@@ -73,10 +76,17 @@ class LinkStreams:
             nxt = min(nxt, at)
         self.next_any = nxt
 
+    def set_heartbeat_interval(self, interval_us: int, now_us: int) -> None:
+        self.heartbeat_us = max(0, interval_us)
+        if self.heartbeat_us:
+            self.next_heartbeat = (now_us // self.heartbeat_us + 1) * self.heartbeat_us
+        else:
+            self.next_heartbeat = NEVER
+
     def heartbeat_due(self, now_us: int) -> bool:
-        if now_us < self.next_heartbeat:
+        if now_us < self.next_heartbeat or not self.heartbeat_us:
             return False
-        self.next_heartbeat = (now_us // HEARTBEAT_US + 1) * HEARTBEAT_US
+        self.next_heartbeat = (now_us // self.heartbeat_us + 1) * self.heartbeat_us
         return True
 
 

@@ -124,6 +124,11 @@ async def preflight(
         )
     for name in POSITION_STREAMS:
         await v.request_rate(name, cfg.fly.position_rate_hz)
+    if cfg.fly.heartbeat_rate_hz > 0 and v.capabilities.set_message_interval:
+        try:  # a disarm is told in the next heartbeat only (a mode change at once)
+            await v.request_rate("HEARTBEAT", cfg.fly.heartbeat_rate_hz)
+        except LinkError as exc:
+            warnings.append(f"HEARTBEAT stays at the vehicle's rate: {exc}")
     status: tuple[str, ...] = STATUS_STREAMS
     if v.capabilities.set_message_interval:
         status += ("EKF_STATUS_REPORT",)

@@ -127,6 +127,16 @@ class FlyConfig:
     position_rate_hz: float = field(
         default=10.0, metadata=spec(gt=0, le=50, doc="LOCAL/GLOBAL_POSITION streams, Hz")
     )
+    heartbeat_rate_hz: float = field(
+        default=10.0,
+        metadata=spec(
+            ge=0,
+            le=50,
+            doc="HEARTBEAT asked for at this rate on our link (0: the vehicle's own 1 Hz). "
+            "ArduCopter announces a mode change with a heartbeat at once but a disarm only "
+            "in its next one: at 1 Hz a pass flies on up to a second after a disarm",
+        ),
+    )
     reset_tolerance_m: float = field(
         default=0.3, metadata=spec(gt=0, doc="distance from the start point that counts as there")
     )

@@ -172,6 +172,9 @@ def test_a_disarm_from_a_second_gcs_ends_the_pass_at_once(tmp_path: Path) -> Non
     i = _index(rows, lambda r: _vehicle_heartbeat(r) and not r.f["base_mode"] & armed, trip)
     end = _index(rows, _marker(-1), start)
     assert end > i and _targets(rows, start, trip), "the pass flew until the trip"
+    # ArduCopter tells a disarm only in its next heartbeat (a mode change at once), which
+    # fly asks for at 10 Hz: the pass ends within that period of the disarm, not 1 s on
+    assert rows[end]["t"] - rows[trip]["t"] <= 0.1 + 0.02
     _ends_in_the_same_read(
         p["log"], lambda m: _from_vehicle(m, "HEARTBEAT") and not m.base_mode & armed
     )

@@ -166,6 +166,9 @@ def test_a_disarm_from_a_second_gcs_ends_the_pass_at_once(tmp_path: Path) -> Non
     report = _fly_beside(tmp_path, act, tap=tap)
     (p,) = report.passes
     assert (p.outcome, p.kind) == ("aborted", "disarmed")
+    # ArduCopter tells a disarm only in its next heartbeat, which fly asks for at 10 Hz
+    # (fly.heartbeat_rate_hz; at the vehicle's own 1 Hz this pass flew 176 samples)
+    assert p.samples <= TRIGGER_K + 1 + 10, "ended within a heartbeat period, 0.1 s"
     armed = M.MAV_MODE_FLAG_SAFETY_ARMED
     i = tap.index(
         lambda f: vehicle_heartbeat(f) and not int(f.msg.base_mode) & armed, _pass_start(tap)

@@ -84,3 +84,30 @@ def test_setup_signing_over_the_link_locks_out_unsigned_frames() -> None:
         plain.mav.command_long_send(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
         assert plain.recv_match(type="COMMAND_ACK", blocking=True, timeout=1) is None
         assert sim.stats()["refused_unsigned"] >= 1
+
+
+def _heartbeats_per_clock_tick(c: object, ticks: int) -> float:
+    """Heartbeats from the vehicle per SYSTEM_TIME (asked at 10 Hz), over ``ticks``."""
+    seen = beats = 0
+    while seen < ticks:
+        m = wait_for(c, ["SYSTEM_TIME", "HEARTBEAT"])
+        if m.get_type() == "SYSTEM_TIME":
+            seen += 1
+        elif m.get_srcSystem() == 1:
+            beats += 1
+    return beats / ticks
+
+
+def test_a_link_may_ask_for_the_heartbeat_at_another_rate_as_arducopter_4_lets_it() -> None:
+    """ArduPilot 4.x schedules HEARTBEAT like any message (1 Hz by default): a link's
+    SET_MESSAGE_INTERVAL changes it there and nowhere else; 0 restores 1 Hz."""
+    with running_sim() as sim:
+        ours, theirs = connect(sim.tcp_port), connect(sim.tcp_port, sysid=250, compid=190)
+        for c in (ours, theirs):
+            command(c, M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_SYSTEM_TIME, 100_000)
+        ack = command(ours, M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_HEARTBEAT, 100_000)
+        assert ack.result == M.MAV_RESULT_ACCEPTED
+        assert _heartbeats_per_clock_tick(ours, 30) == 1.0
+        assert _heartbeats_per_clock_tick(theirs, 30) <= 0.15
+        command(ours, M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_HEARTBEAT, 0)
+        assert _heartbeats_per_clock_tick(ours, 30) <= 0.15
