@@ -16,7 +16,7 @@ samples past the pass, because the reference at the last sample needs x_d(k + 2)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -212,6 +212,20 @@ def _learning(learner: IlsmcLearner, j: int) -> dict[str, Any]:
     }
 
 
+def _on_attitude_clock(log: FlightLog) -> FlightLog:
+    """The log's streams timed as MAVLink's ATTITUDE stamps them: by the millisecond each
+    record's loop started in (time_boot_ms; ArduPilot's ATTITUDE carries the AHRS angles
+    of the loop that started in the millisecond of its stamp, the record ANG logs at that
+    loop's start). On fly's grid, whole milliseconds from its first ATTITUDE, each grid
+    time is then the very record fly's sample carried, not an interpolation between two."""
+
+    def ms(s: Series) -> Series:
+        return replace(s, t=np.floor(s.t * 1000.0 + 1e-6) / 1000.0)
+
+    rates = None if log.rates is None else ms(log.rates)
+    return replace(log, attitude=ms(log.attitude), desired=ms(log.desired), rates=rates)
+
+
 def _recorded_learner(
     learning: tuple[Path, IterationLog], ref: Reference, digest: str, start: Start | None
 ) -> tuple[IlsmcLearner, dict[str, Any]]:
@@ -355,8 +369,12 @@ def replay_flight(
     """u_ilc_{j+1} from one flight; refuses (``ReplayError``) rather than learn from a window
     that is damaged (unless ``options.partial``), empty, or would diverge. ``learning``: a
     fly pass log whose recorded learning setup to learn with (fly's model and gains, for a
-    .bin of the same flight), in place of a model chosen from the log."""
+    .bin of the same flight), in place of a model chosen from the log, with the delay
+    each of its targets reached the vehicle at; a .bin's records are then timed as fly's
+    ATTITUDE was (``_on_attitude_clock``)."""
     dt = config.controller.dt if start is None else start.mission.dt
+    if learning is not None and log.format == "dataflash":
+        log = _on_attitude_clock(log)
     full = log
     log, window = choose_window(log, options.window, options.mode, options.segment)
     segment = log.segments[0]
@@ -400,7 +418,10 @@ def replay_flight(
             feedforward = (learning[0], learning[1].feedforward)
     warnings += _stream_warnings(log, bandwidth, learner.qfilter_hz)
     j = 0 if feedforward is None else _resume(learner, feedforward, ref, digest, warnings)
-    u_next, S = learner.next_feedforward(x1[:n], x2[:n], valid)
+    # fly learned each target at the sample it reached the vehicle (TIMESYNC, its pass
+    # log): no DataFlash record says when a target arrived
+    delay = None if learning is None else learning[1].learning_delay()
+    u_next, S = learner.next_feedforward(x1[:n], x2[:n], valid, delay)
     if not np.all(np.isfinite(u_next)):
         raise ReplayError(log.path, "u_ilc", "the learned term is not finite: not written")
     if damaged:
@@ -452,7 +473,10 @@ def replay_flight(
     details = {
         "window": window.as_dict() | {"grid_end": end, "segment": segment.number},
         "segment": segment.as_dict() | {"of": len(full.segments)},
-        "resampling": _resampling(dt, grid_n, valid, (r_att, r_des, r_rate), bandwidth),
+        "resampling": _resampling(dt, grid_n, valid, (r_att, r_des, r_rate), bandwidth)
+        | {"clock": "the records' milliseconds, as ATTITUDE's time_boot_ms (--learning-from)"}
+        if learning is not None and log.format == "dataflash"
+        else _resampling(dt, grid_n, valid, (r_att, r_des, r_rate), bandwidth),
         "path": path,
         "reference": "the mission's, from the window start"
         if start is not None
