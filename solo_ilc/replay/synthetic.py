@@ -486,11 +486,14 @@ def fly_logged_pass(
     stop_after: int | None = None,
     crash: bool = False,
     boot_ms: int = 60_000,
+    target_delay_ms: Mapping[int, int] | None = None,
 ) -> LoggedPass:
     """Fly pass ``feedforward.iteration`` against the paper's plant and PID (``config``'s
     vehicle and inner loop), logging every sample through real pymavlink frames. Samples
     in ``drop`` are lost; ``stop_after`` ends the pass early: aborted (the pilot took over),
-    or with ``crash`` the log left open as a killed process leaves it."""
+    or with ``crash`` the log left open as a killed process leaves it. ``target_delay_ms``
+    (by sample): the vehicle's TIMESYNC answer to the probe fly sends with each target
+    says it arrived this late (logged as fly logs it; the plant still gets it at once)."""
     dt = mission.dt
     vehicle = ardupilotmega.MAVLink(None, srcSystem=1, srcComponent=1)
     gcs = ardupilotmega.MAVLink(None, srcSystem=255, srcComponent=191)
@@ -536,6 +539,10 @@ def fly_logged_pass(
             out.pack(gcs)
             log.mavlink("in", msg, now)
             log.mavlink("out", out, now)
+            if target_delay_ms is not None:  # the answer to fly's probe: ts1 the sample's
+                arrived_ns = (t_ms + target_delay_ms.get(k, 0)) * 1_000_000
+                answer = vehicle.timesync_encode(arrived_ns, t_ms * 1_000_000)
+                log.mavlink("in", rx.parse_char(bytes(answer.pack(vehicle))), now)
             log.sample(s, m1, m2, time_boot_ms=t_ms, thrust=0.5, now=now)
             x1s[k], x2s[k], valid[k] = m1, m2, True
             u_hold = s.u_hat
@@ -570,20 +577,31 @@ def fly_logged_run(
     passes: int,
     *,
     drop: frozenset[int] = frozenset(),
+    target_delay_ms: Mapping[int, int] | None = None,
 ) -> list[LoggedPass]:
     """``passes`` passes into ``run_dir`` as the pass runner keeps a run: pass j's log
     ``iter-NNNN.mcap`` flies ``feedforward-NNNN.npz``; after each pass the learner learns
-    online from what the law saw, and the next feedforward is stored."""
-    from solo_ilc.log import controller_digest  # noqa: PLC0415
+    online from what the law saw (with ``target_delay_ms``, at the samples the log's
+    TIMESYNC answers say each target arrived, as fly learns), and the next feedforward is
+    stored."""
+    from solo_ilc.log import controller_digest, read_iteration_log  # noqa: PLC0415
 
     digest = controller_digest(learner)
     ff = Feedforward.zeros(mission.reference, mission.digest, controller_sha256=digest)
     save_feedforward(run_dir, ff)
     flown = []
     for j in range(passes):
-        p = fly_logged_pass(run_dir / f"iter-{j:04d}.mcap", mission, learner, ff, config, drop=drop)
+        p = fly_logged_pass(
+            run_dir / f"iter-{j:04d}.mcap", mission, learner, ff, config, drop=drop,
+            target_delay_ms=target_delay_ms,
+        )  # fmt: skip
         flown.append(p)
-        S = learner.learn(p.x1, p.x2, p.valid)
+        if target_delay_ms is None:
+            S = learner.learn(p.x1, p.x2, p.valid)
+        else:
+            delay = read_iteration_log(p.path).learning_delay()
+            learner.u_ilc, S = learner.next_feedforward(p.x1, p.x2, p.valid, delay)
+            learner.iteration += 1
         ff = Feedforward(
             learner.iteration,
             mission.dt,

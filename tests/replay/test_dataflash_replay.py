@@ -158,27 +158,45 @@ def test_a_4_6_log_is_replayed_from_its_loop_rate_ang_not_its_10_hz_att(
     assert np.max(np.abs(ff_new.u_ilc)) > 1e-3
 
 
+def _as_arducopter_logs_it(t: F, v: F, offset_s: float, per: int) -> tuple[F, F]:
+    """Samples ``v`` stamped ``t`` (ms) as ArduCopter's loop-rate log holds them: ``per``
+    records a sample period, the one a sample carried ``offset_s`` after its stamp (the
+    loop started within the stamp's millisecond), the others between it and the next."""
+    frac = np.arange(per) / per
+    period = float(t[1] - t[0])
+    times = (t[:-1, None] + offset_s + frac * period).reshape(-1)
+    vals = (v[:-1, None, :] + frac[None, :, None] * (v[1:] - v[:-1])[:, None, :]).reshape(-1, 3)
+    return times, vals
+
+
 def test_the_vehicles_own_log_of_a_fly_pass_learns_what_fly_learned_with_its_setup(
     tmp_path: Path, solo_config: SoloConfig
 ) -> None:
-    """Two passes of a fly run, the second logged by the vehicle too (ANG and RATE at the
-    pass's rate, 4.6's layout): with --learning-from that pass's log (fly's model and
-    gains, which a .bin does not hold) and the run's mission, replay gives the feedforward
-    fly stored, to the float32 the DataFlash log stores its degrees in."""
+    """Two passes of a fly run, the second logged by the vehicle too, the 4.6 way at 400 Hz
+    (ANG, RATE; each sample's record 0.4 ms after its stamp, as on ArduPilot's SITL), with
+    a stretch of targets reaching the vehicle a sample late (the TIMESYNC answers fly
+    logs). With --learning-from that pass's log (fly's model and gains, and the delays,
+    which a .bin does not hold) and the run's mission, replay gives the feedforward fly
+    stored, to the float32 the DataFlash log stores its degrees in."""
     mission = solo_sine()
     run = tmp_path / "run"
     run.mkdir()
-    flown = fly_logged_run(run, mission, learner_for(mission, solo_config), solo_config, 2)[1]
+    late = {k: 25 for k in range(300, 600)}  # ms: one sample (dt 0.02) late
+    learner = learner_for(mission, solo_config)
+    flown = fly_logged_run(run, mission, learner, solo_config, 2, target_delay_ms=late)[1]
     log = read_iteration_log(flown.path)
-    tb = log.samples.time_boot_ms
+    assert np.count_nonzero(log.learning_delay()) > 250
+    tb = log.samples.time_boot_ms.astype(np.float64)
     n = mission.n
     assert tb.shape == (n,)
-    # the vehicle's log goes on (hovering where the pass ended) past the pass's end
-    t = (tb[0] + 20.0 * np.arange(n + 50)) / 1000.0
-    ext = np.r_[np.arange(n), np.full(50, n - 1)]
-    x2 = np.concatenate([flown.x2, np.zeros((50, 3))])
-    flight = Flight(t, mission.reference.x1d[ext], flown.x1[ext], x2)
-    bin_path = write_bin(tmp_path / "vehicle.bin", flight, layout="4.6")
+    # the vehicle's log runs from before the pass to after it (hovering where it ended)
+    stamps = (tb[0] + 20.0 * np.arange(-50, n + 50)) / 1000.0
+    ext = np.r_[np.zeros(50, np.int64), np.arange(n), np.full(50, n - 1)]
+    x2 = np.concatenate([np.zeros((50, 3)), flown.x2, np.zeros((50, 3))])
+    t, x1 = _as_arducopter_logs_it(stamps, flown.x1[ext], 0.0004, 8)
+    _, xd = _as_arducopter_logs_it(stamps, mission.reference.x1d[ext], 0.0004, 8)
+    _, rates = _as_arducopter_logs_it(stamps, x2, 0.0004, 8)
+    bin_path = write_bin(tmp_path / "vehicle.bin", Flight(t, xd, x1, rates), layout="4.6")
     config = tmp_path / "solo.yaml"
     text = (REPO / "config" / "solo.yaml").read_text()
     config.write_text(text.replace("  dt: 0.01 ", "  dt: 0.02 "))
