@@ -4,7 +4,8 @@ bundled simulator.
 
 - a second GCS (its own link, SERIAL1) sets LOITER: the pass ends as ``mode_change``, the
   run stops (exit 1) and LOITER, a hands-off mode, is left to whoever chose it;
-- a second GCS force-disarms: ``disarmed``, exit 1, nothing commanded after;
+- a second GCS force-disarms: ``disarmed`` within 0.1 s (ArduCopter tells a disarm in
+  its next heartbeat only, which fly asks for at 10 Hz), exit 1, nothing commanded after;
 - fly's ATTITUDE stream stops (a MAVProxy in fly's path asks the vehicle to stop it on
   that link): ``link_lost`` after link_loss_s of silence, fly asks for its rate again,
   commands the safe mode once the stream is back and flies the pass again.
@@ -12,7 +13,7 @@ bundled simulator.
 Everything fly sent and received, the whole run, is read from the relay fly connects
 through (trip_relay.py, in the SITL's namespace); the pass itself from its log (the
 repo's iteration reader). Runs only with ``ARDUPILOT_SITL`` (skipped, saying so,
-without); real time, about 2 minutes a case.
+without); real time, about 2.5 minutes a case.
 """
 
 from __future__ import annotations
