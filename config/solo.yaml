@@ -99,6 +99,11 @@ arducopter:                   # learning over ArduCopter's own loop: overrides o
   # 4.1 deg there, growing); tapered (those, and the step faded over 0.2 s at 2 Hz) keeps
   # the ends at the middle's 0.2 deg, at the same still-air result (docs/robustness.md).
   qfilter_edges: tapered
+  # Each pass learns lambda times the share of its S the last pass predicts (the Kalman
+  # gain of stochastic ILC, control/noise_gain.py): in still air that share stays near 1
+  # (solo-sine, pass 9: 0.095 deg s^2 either way); at the floor on ArduPilot's SITL the
+  # pass-to-pass noise sits in the band the mission flies, and a fixed lambda learns it in.
+  learning_gain: noise-adaptive
   learning_lead: 0
   rates: difference           # S from the angles' forward difference, not the gyro
   # An axis whose reference does not move (the held yaw of solo-sine) learns only the

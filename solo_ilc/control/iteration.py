@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from solo_ilc.control.ilsmc import IlsmcGains, IlsmcLaw, Rates, sliding_dynamics_from_states
 from solo_ilc.control.inner_model import InnerLoopModel
 from solo_ilc.control.learning import AxisCutoffs, QEdges, learning_update
+from solo_ilc.control.noise_gain import repeatable_fraction
 from solo_ilc.control.pid import PidMemory
 from solo_ilc.control.reference import Reference
 
@@ -32,6 +33,9 @@ class IlsmcLearner:
     per axis (None in the cutoffs: that axis unfiltered) in place of ``gains.lam`` and
     ``qfilter_hz``: an axis with little signal and much noise in its S learns more gently.
     ``qfilter_edges``: how Q treats the pass's ends (``learning`` module docstring).
+    ``noise_gain``: eq. (60)'s gain scaled per axis by the share of S the last two passes
+    repeat (``noise_gain.repeatable_fraction``), from ``S_previous`` (S_{j-1}, None before
+    the second pass: the full gain).
     """
 
     gains: IlsmcGains
@@ -46,6 +50,8 @@ class IlsmcLearner:
     axis_lam: Vec3 | None = None
     axis_qfilter_hz: AxisCutoffs | None = None
     qfilter_edges: QEdges = "odd"
+    noise_gain: bool = False
+    S_previous: FloatArray | None = None
     iteration: int = 0
     u_ilc: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
 
@@ -81,7 +87,7 @@ class IlsmcLearner:
             self.u_ilc,
             S,
             self.model.gain(),
-            self.gains.lam if self.axis_lam is None else self.axis_lam,
+            self.learning_gains(S),
             limit=self.u_ilc_limit,
             lead=self.lead,
             learn_axes=self.learn_axes,
@@ -91,8 +97,20 @@ class IlsmcLearner:
         )
         return nxt, S
 
+    def learning_gains(self, S: FloatArray) -> Vec3:
+        """Eq. (60)'s gain per axis for this pass's S: ``axis_lam`` or lambda, times the
+        repeated share of S with ``noise_gain``."""
+        lam = (self.gains.lam,) * 3 if self.axis_lam is None else self.axis_lam
+        if not self.noise_gain or self.S_previous is None:
+            return (lam[0], lam[1], lam[2])
+        cutoff = self.qfilter_hz if self.axis_qfilter_hz is None else self.axis_qfilter_hz
+        cutoffs = cutoff if isinstance(cutoff, tuple) else (cutoff, cutoff, cutoff)
+        k = repeatable_fraction(S, self.S_previous, cutoffs, self.reference.dt)
+        return (lam[0] * k[0], lam[1] * k[1], lam[2] * k[2])
+
     def learn(self, x1: FloatArray, x2: FloatArray, valid: BoolArray | None = None) -> FloatArray:
         """Apply eq. (60) and advance to the next iteration; returns S_j."""
         self.u_ilc, S = self.next_feedforward(x1, x2, valid)
+        self.S_previous = S
         self.iteration += 1
         return S

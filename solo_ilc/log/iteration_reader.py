@@ -357,7 +357,8 @@ class IterationLog:
         ``learner().next_feedforward(*log.pass_grid())`` recomputes u_ilc_{j+1}."""
         learning = self.meta(names.META_LEARNING)
         ref = self.reference()[0]
-        return learner_from_mapping(learning, ref, self.feedforward.u_ilc, self.path)
+        ff = self.feedforward
+        return learner_from_mapping(learning, ref, ff.u_ilc, self.path, ff.S)
 
 
 def read_iteration_log(path: str | Path, *, decode_mavlink: bool = True) -> IterationLog:

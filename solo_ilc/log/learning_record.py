@@ -9,7 +9,8 @@ feedforward files stored before it still fit their runs. ``axis_lambda`` and
 ``axis_qfilter_hz`` (the per-axis gain and Q cutoff, ``IlsmcLearner.axis_lam`` and
 ``axis_qfilter_hz``) and ``qfilter_edges`` came later still, the same way: absent or null,
 every axis learned with ``lambda`` and ``qfilter_hz`` through a Q odd-extended at the ends,
-and a setup without them digests as before.
+and a setup without them digests as before. So did ``noise_gain`` (absent: false); the
+S_{j-1} it reads is the S of the feedforward file the pass flew, attached to its log.
 """
 
 from __future__ import annotations
@@ -66,8 +67,15 @@ def learning_mapping(learner: IlsmcLearner) -> dict[str, Any]:
         if learner.axis_qfilter_hz is None
         else list(learner.axis_qfilter_hz),
         "qfilter_edges": learner.qfilter_edges,
+        "noise_gain": learner.noise_gain,
         "iteration": learner.iteration,
     }
+
+
+def learning_gain_record(learner: IlsmcLearner, S: np.ndarray[Any, Any]) -> dict[str, float]:
+    """Eq. (60)'s gain per axis in the update from S (``IlsmcLearner.learning_gains``), as
+    the feedforward file's meta records it: fly and replay write the same."""
+    return dict(zip(("roll", "pitch", "yaw"), learner.learning_gains(S), strict=True))
 
 
 def controller_digest(learner: IlsmcLearner) -> str:
@@ -82,7 +90,15 @@ def controller_digest(learner: IlsmcLearner) -> str:
             del m[key]
     if m["qfilter_edges"] == "odd":
         del m["qfilter_edges"]
+    if not m["noise_gain"]:
+        del m["noise_gain"]
     return hashlib.sha256(json.dumps(m, sort_keys=True).encode()).hexdigest()
+
+
+def _flag(v: Any, file: str | Path, key: str) -> bool:
+    if not isinstance(v, bool):
+        raise ConfigError(file, f"learning.{key}", f"expected true or false, got {v!r}")
+    return v
 
 
 def _three(v: Any, conv: Callable[[Any], T], file: str | Path, key: str) -> tuple[T, T, T]:
@@ -101,9 +117,14 @@ def model_from_mapping(m: Mapping[str, Any], file: str | Path) -> InnerLoopModel
 
 
 def learner_from_mapping(
-    m: Mapping[str, Any], reference: Reference, u_ilc: np.ndarray[Any, Any], file: str | Path
+    m: Mapping[str, Any],
+    reference: Reference,
+    u_ilc: np.ndarray[Any, Any],
+    file: str | Path,
+    S_previous: np.ndarray[Any, Any] | None = None,
 ) -> IlsmcLearner:
-    """The learner of a recorded pass, holding its u_ilc_j, ready for ``next_feedforward``."""
+    """The learner of a recorded pass, holding its u_ilc_j (and the S_{j-1} it was learned
+    from, which ``noise_gain`` reads), ready for ``next_feedforward``."""
     try:
         model = model_from_mapping(m["model"], file)
         gain = tuple(float(g) for g in m["model_gain"])
@@ -144,6 +165,8 @@ def learner_from_mapping(
             axis_lam=axis_lam,
             axis_qfilter_hz=axis_q,
             qfilter_edges=edges,
+            noise_gain=_flag(m.get("noise_gain", False), file, "noise_gain"),
+            S_previous=S_previous,
             iteration=int(m["iteration"]),
             u_ilc=np.array(u_ilc, dtype=np.float64),
         )

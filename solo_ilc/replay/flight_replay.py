@@ -170,6 +170,7 @@ def _learner(choice: LoopChoice, ref: Reference, angle_max: float | None) -> Ils
         axis_lam=choice.axis.axis_lam,
         axis_qfilter_hz=choice.axis.axis_qfilter_hz,
         qfilter_edges=choice.qfilter_edges,
+        noise_gain=choice.noise_gain,
     )
 
 
@@ -206,6 +207,7 @@ def _learning(choice: LoopChoice, learner: IlsmcLearner, j: int) -> dict[str, An
         "axis_lambda": learner.axis_lam,
         "axis_qfilter_hz": learner.axis_qfilter_hz,
         "qfilter_edges": learner.qfilter_edges,
+        "noise_gain": learner.noise_gain,
         "rates": choice.rates,
         "from_iteration": j,
     }
@@ -226,6 +228,7 @@ def _resume(
             f"{ff_path}: learned with another learning setup (controller_sha256 differs)"
         )
     learner.u_ilc = np.array(ff_in.u_ilc)
+    learner.S_previous = ff_in.S  # the S_{j-1} it was learned from, for noise_gain
     learner.iteration = ff_in.iteration
     return int(ff_in.iteration)
 

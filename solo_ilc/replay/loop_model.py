@@ -184,6 +184,7 @@ class LoopChoice:
     warnings: tuple[str, ...] = ()
     axis: AxisLearning = field(default_factory=AxisLearning)  # per-axis gain and Q cutoff
     qfilter_edges: QEdges = "odd"
+    noise_gain: bool = False  # IlsmcLearner.noise_gain, as fly learns over this loop
     params_used: dict[str, float] | None = None  # the log's parameters the model was set from
 
     @property
@@ -276,6 +277,7 @@ def _margin_checked(
         warnings=warnings,
         axis=axis,
         qfilter_edges=edges,
+        noise_gain=config.arducopter.learning_gain == "noise-adaptive",
     )
 
 
@@ -304,6 +306,7 @@ def _per_axis(
         ),
         axis=axis,
         qfilter_edges=edges,
+        noise_gain=config.arducopter.learning_gain == "noise-adaptive",
     )
 
 

@@ -25,6 +25,7 @@ from solo_ilc.control.path_learning import PathCorrection, PathRefusedError
 from solo_ilc.control.path_metrics import grid_of
 from solo_ilc.log import Feedforward, IterationLog, Selection, controller_digest, read_selected
 from solo_ilc.log import names as log_names
+from solo_ilc.log.learning_record import learning_gain_record
 from solo_ilc.log.path_record import path_learning_of
 from solo_ilc.replay.errors import ReplayError
 from solo_ilc.replay.result import ReplayResult
@@ -272,6 +273,7 @@ def replay_mcap(paths: Sequence[str | Path], *, partial: bool = False) -> Replay
         raise ReplayError(logs[-1].path, "u_ilc", "the learned term is not finite: not written")
     last = logs[-1]
     meta = dict(last.feedforward.meta)
+    meta["learning_gain"] = learning_gain_record(learner, S)
     if path is not None:
         meta["path"] = path.meta()
     ff = Feedforward(

@@ -151,4 +151,6 @@ def make_learner(
         axis_lam=axes.axis_lam,
         axis_qfilter_hz=axes.axis_qfilter_hz,
         qfilter_edges=qfilter_edges_for(kind, cfg),
+        # the paper's loop learns as the paper does, with lambda fixed
+        noise_gain=kind == "arducopter" and cfg.arducopter.learning_gain == "noise-adaptive",
     )

@@ -21,6 +21,7 @@ from solo_ilc.configio import ConfigError
 from solo_ilc.control.ilsmc import tracking_errors
 from solo_ilc.control.metrics import TrackingMetrics, itae, tracking_metrics
 from solo_ilc.log import Feedforward, controller_digest, read_iteration_log
+from solo_ilc.log.learning_record import learning_gain_record
 from solo_ilc.log.path_record import PathLearning
 from solo_ilc.mission import MissionReference
 from solo_ilc.service.pass_loop import PassData
@@ -75,6 +76,7 @@ def learn_from_log(
         raise LearningError(f"{log_path}: the samples read back differ from the samples flown")
     learner = log.learner()
     u_next, S = learner.next_feedforward(x1, x2, valid, log.learning_delay())
+    meta = {**meta, "learning_gain": learning_gain_record(learner, S)}
     mission_meta = log.meta("solo_ilc.mission")
     corr = None if path is None else path.next(log)
     if path is not None:

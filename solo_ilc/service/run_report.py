@@ -31,6 +31,8 @@ class PassReport:
     path: dict[str, float] | None = None
     # fly --live: payloads its queue dropped during this pass (None: not live)
     live_dropped: int | None = None
+    # eq. (60)'s gain per axis in the update from this pass (``IlsmcLearner.learning_gains``)
+    learning_gain: dict[str, float] | None = None
 
     def as_json(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)

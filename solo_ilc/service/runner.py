@@ -614,6 +614,7 @@ class Run:
                     )
                 path = save_feedforward(self.rdir, ff)
                 report.learned = str(path)
+                report.learning_gain = ff.meta.get("learning_gain")
                 attempt = 0
             else:
                 attempt += 1
@@ -701,6 +702,7 @@ class Run:
         mission = self._pass_mission(ff)
         learner.reference = mission.reference
         learner.u_ilc = np.array(ff.u_ilc)
+        learner.S_previous = ff.S
         learner.iteration = j
         path = log_path(self.rdir, j, baseline=baseline)
         vehicle_map = {

@@ -19,6 +19,7 @@ from solo_ilc.link.copter_modes import mode_number
 
 Vec3 = tuple[float, float, float]
 LearnAxes = Literal["all", "moving", "filtered"]
+LearningGain = Literal["fixed", "noise-adaptive"]
 
 
 @dataclass(frozen=True)
@@ -228,6 +229,14 @@ class ArduCopterProfile:
             "the differenced angles' noise is not filtered away) or gustafsson (the filter "
             "alone); odd (filtfilt's odd extension) leaves them nearly raw, and sensor "
             "noise then walks the learned term there pass by pass"
+        ),
+    )
+    learning_gain: LearningGain = field(
+        default="noise-adaptive",
+        metadata=spec(
+            doc="fixed: every pass learns with lambda; noise-adaptive: lambda times the "
+            "share of the pass's S the last pass predicts (control.noise_gain), so noise "
+            "that does not repeat is not learned into u_ilc at the floor"
         ),
     )
     excitation_lean_deg: float = field(

@@ -212,8 +212,10 @@ def test_a_record_without_per_axis_fields_is_an_older_log_that_learned_every_axi
     record = dict(log.meta(names.META_LEARNING))
     assert (record.pop("axis_lambda"), record.pop("axis_qfilter_hz")) == (None, None)
     assert record.pop("qfilter_edges") == "odd"
+    assert record.pop("noise_gain") is False
     older = learner_from_mapping(record, flown.mission.reference, log.feedforward.u_ilc, "old")
     assert (older.axis_lam, older.axis_qfilter_hz, older.qfilter_edges) == (None, None, "odd")
+    assert older.noise_gain is False
     # the digest older versions computed (the record without iteration and a measured
     # rates) is still this setup's: feedforward files stored before still fit
     before = {k: v for k, v in record.items() if k not in ("iteration", "rates")}
