@@ -81,7 +81,8 @@ class SimulatorSpec:
         if self.signing_key_file is not None:
             args += ["--signing-key", self.signing_key_file]
         for name, value in self.params:
-            args += ["--param", f"{name}={value:g}"]
+            # repr, not :g: a swept gain keeps every digit (:g keeps six)
+            args += ["--param", f"{name}={value!r}"]
         if self.events is not None:
             args += ["--log", self.events]
         return args
