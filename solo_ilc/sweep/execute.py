@@ -43,15 +43,19 @@ def _sweep(path: str) -> Sweep:
     return load_sweep(path)
 
 
+def point_setup(sweep: Sweep, point: Point) -> FastSetup:
+    """What ``point`` flies: the sweep's base with the point's settings and seed."""
+    cfg, scenario, params = sweep.setup(point)
+    return FastSetup(
+        cfg, scenario, sweep.mission(cfg), sweep.spec.base.inner_loop, seed=point.seed,
+        params=params, scenario_source=sweep.scenario_file,
+    )  # fmt: skip
+
+
 def run_point(sweep_file: str, point: Point) -> Result:
     """One point's fast-path run as plain data (a worker's task: picklable in and out)."""
     sweep = _sweep(sweep_file)
-    cfg, scenario, params = sweep.setup(point)
-    mission = sweep.mission(cfg)
-    setup = FastSetup(
-        cfg, scenario, mission, sweep.spec.base.inner_loop, seed=point.seed, params=params,
-        scenario_source=sweep.scenario_file,
-    )  # fmt: skip
+    setup = point_setup(sweep, point)
     t0 = time.perf_counter()
     try:
         run: FastRun | None = fly_fast(setup, sweep.spec.passes)
