@@ -10,6 +10,13 @@ one-axis sweep is a single row), each cell the mean over seeds and the other axe
   divergence, the last pass below the first) against what the identification's margin
   check predicted (ArduCopter's loop; the paper loop has no check).
 
+- ``pareto.png``: each run's last pass, total ITAE against total effort (sum over the
+  axes of the integral of |u_hat|, rad s) and against chattering (sum over the axes of
+  u_hat's total variation per second, rad/s); the runs no other run beats on all three
+  (lower or equal in each, lower in one) are the Pareto front, marked and listed in
+  the page. Only runs that flew every pass to the end are on it: a pass cut short by a
+  refusal or a divergence has less effort because it is shorter, not better.
+
 A setting the check accepted and that did not contract is a false accept: the check said
 it is safe to fly and it is not. The report lists each of them at the top in red, and the
 command says so on stderr. A false refusal (refused, yet it contracted) is conservatism.
@@ -28,7 +35,7 @@ import numpy as np
 
 from solo_ilc.configio import ConfigError
 from solo_ilc.sweep.execute import SWEEP_META
-from solo_ilc.sweep.results import read_results
+from solo_ilc.sweep.results import AXES, read_results
 
 
 @dataclass(frozen=True)
@@ -40,6 +47,9 @@ class RunVerdict:
     contracted: bool
     margin_ok: bool | None
     itae: list[float]  # total per pass flown
+    flown: bool = False  # every pass completed (none diverged, refused or unsettled)
+    effort: float | None = None  # the last pass's total effort, summed over the axes
+    chattering: float | None = None  # the last pass's, summed over the axes
 
 
 @dataclass(frozen=True)
@@ -49,6 +59,7 @@ class SweepReport:
     false_accepts: int
     false_refusals: int
     summary: str
+    front: list[RunVerdict]  # the Pareto front of final ITAE, effort and chattering
 
 
 def verdicts(rows: list[dict[str, Any]], keys: list[str]) -> list[RunVerdict]:
@@ -65,10 +76,35 @@ def verdicts(rows: list[dict[str, Any]], keys: list[str]) -> list[RunVerdict]:
         out.append(
             RunVerdict(
                 {k: first.get(k) for k in keys}, first.get("seed", 0), contracted,
-                first.get("margin_ok"), itae,
+                first.get("margin_ok"), itae, ok,
+                _axes_sum(passes[-1], "effort_total"), _axes_sum(passes[-1], "chattering"),
             )
         )  # fmt: skip
     return out
+
+
+def _axes_sum(row: dict[str, Any], column: str) -> float | None:
+    values = [row.get(f"{column}_{a}") for a in AXES]
+    return float(sum(v for v in values if v is not None)) if None not in values else None
+
+
+def pareto_front(objectives: np.ndarray[Any, Any]) -> np.ndarray[Any, Any]:
+    """Which rows of ``objectives`` (one run a row, every column to be minimised) no other
+    row dominates: lower or equal in every column and lower in one."""
+    obj = np.asarray(objectives, dtype=float)
+    keep = np.ones(len(obj), dtype=bool)
+    for i, row in enumerate(obj):
+        dominated = np.all(obj <= row, axis=1) & np.any(obj < row, axis=1)
+        keep[i] = not dominated.any()
+    return keep
+
+
+def tradeoff(runs: list[RunVerdict]) -> tuple[list[RunVerdict], np.ndarray[Any, Any]]:
+    """The runs that flew every pass with effort and chattering recorded, and which of them
+    are on the front of (final total ITAE, total effort, chattering)."""
+    cand = [r for r in runs if r.flown and r.itae and None not in (r.effort, r.chattering)]
+    obj = np.array([[r.itae[-1], r.effort, r.chattering] for r in cand], dtype=float)
+    return cand, pareto_front(obj.reshape(len(cand), 3))
 
 
 def _passes_to(itae: list[float], factor: float) -> float:
@@ -175,15 +211,46 @@ def write_report(out: Path, *, x: str | None = None, y: str | None = None) -> Sw
     _heat(out / "boundary.png", "contracted: C yes, D no / margin check: ok, no (red line)",
           xs, ys, c, x, y, marks=marks, boundary=predicted)  # fmt: skip
     figs.append("boundary.png")
+    cand, front = tradeoff(runs)
+    if cand:
+        _pareto(out / "pareto.png", cand, front)
+        figs.append("pareto.png")
     checked = sum(r.margin_ok is not None for r in runs)
     summary = (
         f"{len(runs)} runs, {sum(r.contracted for r in runs)} contracted; margin check on "
         f"{checked}: {len(fa)} false accept(s), {len(fr)} false refusal(s)"
     )
-    page = _html(out.name, summary, fa, fr, figs)
+    on_front = [r for r, f in zip(cand, front, strict=True) if f]
+    page = _html(out.name, summary, fa, fr, figs, on_front, len(cand))
     path = out / "report.html"
     path.write_text(page)
-    return SweepReport(path, len(runs), len(fa), len(fr), summary)
+    return SweepReport(path, len(runs), len(fa), len(fr), summary, on_front)
+
+
+def _pareto(path: Path, cand: list[RunVerdict], front: np.ndarray[Any, Any]) -> None:
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    itae = np.array([r.itae[-1] for r in cand])
+    fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.8), sharey=True)
+    for ax, (label, values) in zip(axes, (
+        ("total effort, last pass (rad s)", [r.effort for r in cand]),
+        ("chattering, last pass (rad/s)", [r.chattering for r in cand]),
+    ), strict=True):  # fmt: skip
+        v = np.array(values, dtype=float)
+        ax.scatter(v[~front], itae[~front], s=14, color="0.6", label="dominated")
+        ax.scatter(v[front], itae[front], s=30, color="red", label="Pareto front")
+        ax.set_xlabel(label)
+        if itae.min() > 0:
+            ax.set_yscale("log")
+    axes[0].set_ylabel("final pass total ITAE (deg s^2)")
+    axes[0].legend(fontsize=8)
+    fig.suptitle("tracking error against effort and chattering (front over all three)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def _sweep_meta(out: Path) -> dict[str, Any]:
@@ -193,7 +260,7 @@ def _sweep_meta(out: Path) -> dict[str, Any]:
 
 
 def _html(name: str, summary: str, fa: list[RunVerdict], fr: list[RunVerdict],
-          figs: list[str]) -> str:  # fmt: skip
+          figs: list[str], front: list[RunVerdict], candidates: int) -> str:  # fmt: skip
     def items(runs: list[RunVerdict]) -> str:
         return "".join(
             f"<li>{html.escape(json.dumps(r.settings), quote=False)} seed {r.seed}: ITAE per pass "
@@ -212,5 +279,23 @@ def _html(name: str, summary: str, fa: list[RunVerdict], fr: list[RunVerdict],
     return (
         f"<!doctype html><html><head><meta charset='utf-8'><title>sweep {html.escape(name)}"
         f"</title></head><body><h1>sweep {html.escape(name)}</h1>{alarm}"
-        f"<p>{html.escape(summary)}</p>{refusals}{images}</body></html>"
+        f"<p>{html.escape(summary)}</p>{refusals}{_front_table(front, candidates)}{images}"
+        "</body></html>"
+    )
+
+
+def _front_table(front: list[RunVerdict], candidates: int) -> str:
+    if not candidates:
+        return "<p>Pareto front: no run flew every pass with effort and chattering recorded</p>"
+    cells = "".join(
+        f"<tr><td>{html.escape(json.dumps(r.settings), quote=False)}</td><td>{r.seed}</td>"
+        f"<td>{r.itae[-1]:.4g}</td><td>{r.effort:.4g}</td><td>{r.chattering:.4g}</td></tr>"
+        for r in sorted(front, key=lambda r: r.itae[-1])
+    )
+    return (
+        f"<h2>Pareto front</h2><p>{len(front)} of {candidates} runs that flew every pass: "
+        "none of the others is at least as good in all three and better in one.</p>"
+        '<table id="pareto" border="1" cellpadding="3"><tr><th>setting</th><th>seed</th>'
+        "<th>final ITAE (deg s^2)</th><th>total effort (rad s)</th>"
+        f"<th>chattering (rad/s)</th></tr>{cells}</table>"
     )

@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import json
 import textwrap
 from pathlib import Path
+from typing import Any
 
 import pytest
+
+from solo_ilc.sweep.results import write_parquet
+from solo_ilc.sweep.spec import Point
 
 MISSION = """\
 name: tiny-sine
@@ -41,3 +46,49 @@ def paper_sweep(tmp_path: Path) -> Path:
         passes: 3
         """,
     )
+
+
+def made_result(
+    lam: float,
+    mu: float,
+    margin_ok: bool | None,
+    itae: list[float],
+    *,
+    effort: float | None = None,
+    chattering: float | None = None,
+) -> dict[str, Any]:
+    """A point's result as ``run_point`` writes it, with made-up numbers: roll carries the
+    ITAE (and the effort and chattering, when given), the other axes 0; the last pass
+    diverged when its ITAE is past twice pass 0's."""
+    point = Point((("config.arducopter.lambda", lam), ("config.arducopter.mu", mu)), 0)
+    outcome = ["completed"] * len(itae)
+    if itae[-1] > 2 * itae[0]:
+        outcome[-1] = "diverged"
+
+    def per_axis(v: float) -> dict[str, float]:
+        return {"roll": v, "pitch": 0.0, "yaw": 0.0}
+
+    passes = []
+    for j, (v, o) in enumerate(zip(itae, outcome, strict=True)):
+        row: dict[str, Any] = {"pass": j, "outcome": o, "reason": "", "itae": per_axis(v)}
+        if effort is not None:
+            row["effort_total"] = per_axis(effort)
+        if chattering is not None:
+            row["chattering"] = per_axis(chattering)
+        passes.append(row)
+    return {
+        "id": point.id, "settings": [list(s) for s in point.settings], "seed": 0,
+        "inner_loop": "arducopter", "unflown": None, "margin_ok": margin_ok,
+        "margin_factor": 0.5, "wall_s": 0.1, "passes": passes,
+    }  # fmt: skip
+
+
+def write_results(out: Path, results: list[dict[str, Any]]) -> None:
+    """A sweep directory holding ``results`` (over lambda and mu), with its results.parquet."""
+    (out / "points").mkdir(parents=True)
+    for r in results:
+        (out / "points" / f"{r['id']}.json").write_text(json.dumps(r))
+    (out / "sweep.json").write_text(
+        json.dumps({"axes": ["config.arducopter.lambda", "config.arducopter.mu"]})
+    )
+    write_parquet(out)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import multiprocessing
 import os
 import signal
@@ -13,6 +12,7 @@ from typing import Any
 
 import pyarrow.parquet as pq
 import pytest
+from conftest import made_result, write_results
 
 from solo_ilc.cli import main
 from solo_ilc.sweep import execute
@@ -106,41 +106,16 @@ def test_a_failing_task_is_retried_then_reported_never_dropped(
     assert not list((out / "points").glob("*.error.json"))
 
 
-def _result(lam: float, mu: float, margin_ok: bool | None, itae: list[float]) -> dict[str, Any]:
-    point = Point((("config.arducopter.lambda", lam), ("config.arducopter.mu", mu)), 0)
-    outcome = ["completed"] * len(itae)
-    if itae[-1] > 2 * itae[0]:
-        outcome[-1] = "diverged"
-    return {
-        "id": point.id, "settings": [list(s) for s in point.settings], "seed": 0,
-        "inner_loop": "arducopter", "unflown": None, "margin_ok": margin_ok,
-        "margin_factor": 0.5, "wall_s": 0.1,
-        "passes": [
-            {"pass": j, "outcome": o, "reason": "", "itae": {"roll": v, "pitch": 0.0, "yaw": 0.0}}
-            for j, (v, o) in enumerate(zip(itae, outcome, strict=True))
-        ],
-    }  # fmt: skip
-
-
 def test_the_report_counts_false_accepts_and_refusals(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "out"
-    (out / "points").mkdir(parents=True)
-    results = [
-        _result(0.5, 1.0, True, [10.0, 1.0, 0.05]),  # accepted, contracts
-        _result(1.5, 1.0, True, [10.0, 30.0]),  # accepted, diverges: a false accept
-        _result(0.5, 2.0, False, [10.0, 5.0, 2.0]),  # refused, contracts: a false refusal
-        _result(1.5, 2.0, False, [10.0, 40.0]),  # refused, diverges
-    ]
-    for r in results:
-        (out / "points" / f"{r['id']}.json").write_text(json.dumps(r))
-    (out / "sweep.json").write_text(
-        json.dumps({"axes": ["config.arducopter.lambda", "config.arducopter.mu"]})
-    )
-    from solo_ilc.sweep.results import write_parquet  # noqa: PLC0415
-
-    write_parquet(out)
+    write_results(out, [
+        made_result(0.5, 1.0, True, [10.0, 1.0, 0.05]),  # accepted, contracts
+        made_result(1.5, 1.0, True, [10.0, 30.0]),  # accepted, diverges: a false accept
+        made_result(0.5, 2.0, False, [10.0, 5.0, 2.0]),  # refused, contracts: a false refusal
+        made_result(1.5, 2.0, False, [10.0, 40.0]),  # refused, diverges
+    ])  # fmt: skip
     rep = write_report(out)
     assert (rep.runs, rep.false_accepts, rep.false_refusals) == (4, 1, 1)
     page = rep.html.read_text()
