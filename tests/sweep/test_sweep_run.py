@@ -159,3 +159,31 @@ def test_a_killed_worker_process_costs_only_its_points_a_rerun(
 
     assert len(table(tmp_path / "out")) == 6
     assert table(tmp_path / "out") == table(tmp_path / "inline")
+
+
+def test_schedule_retries_each_failing_task_then_reports_it() -> None:
+    """The pool's and Ray's loop: a task is submitted again ``retries`` times, then its
+    last error is reported; a task that succeeds on a retry is a result."""
+    points = [Point((("k", float(i)),), 0) for i in range(3)]
+    attempts: dict[str, int] = {}
+    fails = {points[0].id: 99, points[1].id: 1, points[2].id: 0}  # attempts that raise
+
+    def submit(p: Point) -> tuple[Point, int]:
+        attempts[p.id] = attempts.get(p.id, 0) + 1
+        return p, attempts[p.id]
+
+    def result(task: tuple[Point, int]) -> dict[str, Any]:
+        p, n = task
+        if n <= fails[p.id]:
+            raise RuntimeError(f"attempt {n} of {p.id}")
+        return {"id": p.id}
+
+    done: list[tuple[str, dict[str, Any] | None, str | None]] = []
+    execute.schedule(points, 2, lambda p, r, e: done.append((p.id, r, e)),
+                     submit=submit, ready=lambda ts: ts[:1], result=result)  # fmt: skip
+    assert attempts == {points[0].id: 3, points[1].id: 2, points[2].id: 1}
+    got = {pid: (r, e) for pid, r, e in done}
+    assert len(done) == 3
+    assert got[points[0].id] == (None, f"RuntimeError: attempt 3 of {points[0].id}")
+    assert got[points[1].id] == ({"id": points[1].id}, None)
+    assert got[points[2].id] == ({"id": points[2].id}, None)
