@@ -287,9 +287,10 @@ def _html(name: str, summary: str, fa: list[RunVerdict], fr: list[RunVerdict],
 def _front_table(front: list[RunVerdict], candidates: int) -> str:
     if not candidates:
         return "<p>Pareto front: no run flew every pass with effort and chattering recorded</p>"
+    # six digits: across gains the effort is mostly the reference's own and differs late
     cells = "".join(
         f"<tr><td>{html.escape(json.dumps(r.settings), quote=False)}</td><td>{r.seed}</td>"
-        f"<td>{r.itae[-1]:.4g}</td><td>{r.effort:.4g}</td><td>{r.chattering:.4g}</td></tr>"
+        f"<td>{r.itae[-1]:.6g}</td><td>{r.effort:.6g}</td><td>{r.chattering:.6g}</td></tr>"
         for r in sorted(front, key=lambda r: r.itae[-1])
     )
     return (
