@@ -32,10 +32,12 @@ from typing import Any
 import yaml
 
 from solo_ilc.configio import ConfigError, to_mapping
+from solo_ilc.link.errors import LinkError
 from solo_ilc.log.atomic import atomic_write
+from solo_ilc.service.preflight import PreflightError
 from solo_ilc.service.run_report import Console, PassReport, RunReport
 from solo_ilc.service.runner import FlyOptions, fly
-from solo_ilc.service.simulator import SimulatorSpec
+from solo_ilc.service.simulator import SimulatorError, SimulatorSpec
 from solo_ilc.sweep.execute import point_setup
 from solo_ilc.sweep.fastpath import FastPathError, FastRun, FastSetup, fly_fast
 from solo_ilc.sweep.spec import Point, Sweep
@@ -195,7 +197,11 @@ def spot_check(sweep: Sweep, which: str, out: Path) -> SpotCheck:
     except FastPathError as exc:
         run, unflown = FastRun(setup.inner_loop, None, []), str(exc)
     work = out / "mavlink" / point.id
-    report = fly_lockstep(setup, sweep.mission_file, passes, work)
+    try:
+        report = fly_lockstep(setup, sweep.mission_file, passes, work)
+    except (PreflightError, LinkError, SimulatorError, TimeoutError) as exc:
+        # no pass over the link: the check is recorded as failed, with why, not a traceback
+        report = RunReport(work / "run", stopped=f"{type(exc).__name__}: {exc}", exit_code=1)
     rows = agreement(report, run)
     head = f"point {index} {point.id} {json.dumps(dict(point.settings))} seed {point.seed}"
     notes = [f"fast path: did not fly ({unflown})"] if unflown else []

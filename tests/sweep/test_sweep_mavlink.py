@@ -49,6 +49,8 @@ def test_a_point_over_mavlink_agrees_with_its_fast_path(
     assert main(["sweep", str(path), "--points"]) == 0
     listed = capsys.readouterr().out.splitlines()
     assert len(listed) == 2 and '"config.arducopter.lambda": 0.9' in listed[1]
+    assert main(["sweep", str(path), "--mavlink", "2", "--out", str(out)]) == 2
+    assert "no point 2: the sweep has 0..1" in capsys.readouterr().err
     code = main(["sweep", str(path), "--mavlink", "1", "--out", str(out)])
     printed = capsys.readouterr().out
     sweep = load_sweep(path)
