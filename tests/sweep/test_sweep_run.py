@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import multiprocessing
 import os
 import signal
@@ -13,6 +12,7 @@ from typing import Any
 
 import pyarrow.parquet as pq
 import pytest
+from conftest import made_result, write_results
 
 from solo_ilc.cli import main
 from solo_ilc.sweep import execute
@@ -106,41 +106,16 @@ def test_a_failing_task_is_retried_then_reported_never_dropped(
     assert not list((out / "points").glob("*.error.json"))
 
 
-def _result(lam: float, mu: float, margin_ok: bool | None, itae: list[float]) -> dict[str, Any]:
-    point = Point((("config.arducopter.lambda", lam), ("config.arducopter.mu", mu)), 0)
-    outcome = ["completed"] * len(itae)
-    if itae[-1] > 2 * itae[0]:
-        outcome[-1] = "diverged"
-    return {
-        "id": point.id, "settings": [list(s) for s in point.settings], "seed": 0,
-        "inner_loop": "arducopter", "unflown": None, "margin_ok": margin_ok,
-        "margin_factor": 0.5, "wall_s": 0.1,
-        "passes": [
-            {"pass": j, "outcome": o, "reason": "", "itae": {"roll": v, "pitch": 0.0, "yaw": 0.0}}
-            for j, (v, o) in enumerate(zip(itae, outcome, strict=True))
-        ],
-    }  # fmt: skip
-
-
 def test_the_report_counts_false_accepts_and_refusals(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "out"
-    (out / "points").mkdir(parents=True)
-    results = [
-        _result(0.5, 1.0, True, [10.0, 1.0, 0.05]),  # accepted, contracts
-        _result(1.5, 1.0, True, [10.0, 30.0]),  # accepted, diverges: a false accept
-        _result(0.5, 2.0, False, [10.0, 5.0, 2.0]),  # refused, contracts: a false refusal
-        _result(1.5, 2.0, False, [10.0, 40.0]),  # refused, diverges
-    ]
-    for r in results:
-        (out / "points" / f"{r['id']}.json").write_text(json.dumps(r))
-    (out / "sweep.json").write_text(
-        json.dumps({"axes": ["config.arducopter.lambda", "config.arducopter.mu"]})
-    )
-    from solo_ilc.sweep.results import write_parquet  # noqa: PLC0415
-
-    write_parquet(out)
+    write_results(out, [
+        made_result(0.5, 1.0, True, [10.0, 1.0, 0.05]),  # accepted, contracts
+        made_result(1.5, 1.0, True, [10.0, 30.0]),  # accepted, diverges: a false accept
+        made_result(0.5, 2.0, False, [10.0, 5.0, 2.0]),  # refused, contracts: a false refusal
+        made_result(1.5, 2.0, False, [10.0, 40.0]),  # refused, diverges
+    ])  # fmt: skip
     rep = write_report(out)
     assert (rep.runs, rep.false_accepts, rep.false_refusals) == (4, 1, 1)
     page = rep.html.read_text()
@@ -184,3 +159,31 @@ def test_a_killed_worker_process_costs_only_its_points_a_rerun(
 
     assert len(table(tmp_path / "out")) == 6
     assert table(tmp_path / "out") == table(tmp_path / "inline")
+
+
+def test_schedule_retries_each_failing_task_then_reports_it() -> None:
+    """The pool's and Ray's loop: a task is submitted again ``retries`` times, then its
+    last error is reported; a task that succeeds on a retry is a result."""
+    points = [Point((("k", float(i)),), 0) for i in range(3)]
+    attempts: dict[str, int] = {}
+    fails = {points[0].id: 99, points[1].id: 1, points[2].id: 0}  # attempts that raise
+
+    def submit(p: Point) -> tuple[Point, int]:
+        attempts[p.id] = attempts.get(p.id, 0) + 1
+        return p, attempts[p.id]
+
+    def result(task: tuple[Point, int]) -> dict[str, Any]:
+        p, n = task
+        if n <= fails[p.id]:
+            raise RuntimeError(f"attempt {n} of {p.id}")
+        return {"id": p.id}
+
+    done: list[tuple[str, dict[str, Any] | None, str | None]] = []
+    execute.schedule(points, 2, lambda p, r, e: done.append((p.id, r, e)),
+                     submit=submit, ready=lambda ts: ts[:1], result=result)  # fmt: skip
+    assert attempts == {points[0].id: 3, points[1].id: 2, points[2].id: 1}
+    got = {pid: (r, e) for pid, r, e in done}
+    assert len(done) == 3
+    assert got[points[0].id] == (None, f"RuntimeError: attempt 3 of {points[0].id}")
+    assert got[points[1].id] == ({"id": points[1].id}, None)
+    assert got[points[2].id] == ({"id": points[2].id}, None)
