@@ -53,6 +53,12 @@ safety:
   max_path_error_m: 20.0      # a waypoint pass this far from its plan ends at once (pass 0 of
                               # circle-climb, unlearned, strays 16.1 m: position is open loop)
   min_altitude_m: 1.5         # m above home: a pass below this ends at once
+  # A pass whose attitude stays this far from the reference (deg, roll/pitch/yaw) this long
+  # ends at once: an outer loop gone unstable over a loop its model got wrong (ArduPilot's
+  # SITL spun 180 deg in yaw at c 20, mu 10 with a margin check that passed). The shipped
+  # missions' unlearned first pass stays under 0.5 deg, ArduCopter alone under 3.3.
+  max_attitude_error_deg: [20.0, 20.0, 45.0]
+  max_attitude_error_s: 0.2
 
 preflight:                    # a vehicle that is not ready yet (its start-up: IMU, EKF, GPS, home)
   ready_timeout_s: 120.0      # mode change, arming and take-off wait this long for refusals that clear

@@ -39,15 +39,21 @@ class NormalStream:
         return row
 
 
+def _per_axis_rad(deg: float | Vec3) -> Vec3:
+    """One standard deviation for every axis, or one per axis, in radians."""
+    d = (deg, deg, deg) if isinstance(deg, int | float) else deg
+    return (math.radians(d[0]), math.radians(d[1]), math.radians(d[2]))
+
+
 class SensorNoise:
     """Zero-mean Gaussian noise on what the vehicle measures (attitude, rates, position)."""
 
     def __init__(self, cfg: NoiseConfig, seed: int) -> None:
-        self.att = math.radians(cfg.attitude_deg)
-        self.rate = math.radians(cfg.rate_dps)
+        self.att = _per_axis_rad(cfg.attitude_deg)
+        self.rate = _per_axis_rad(cfg.rate_dps)
         self.pos = cfg.position_m
         self.vel = cfg.velocity_ms
-        self.attitude_on = self.att > 0.0 or self.rate > 0.0
+        self.attitude_on = max(self.att) > 0.0 or max(self.rate) > 0.0
         self.position_on = self.pos > 0.0 or self.vel > 0.0
         self._att_stream = NormalStream(seed, (0x5E, 1), 6)
         self._pos_stream = NormalStream(seed, (0x5E, 2), 6)
@@ -55,7 +61,7 @@ class SensorNoise:
     def attitude(self) -> list[float]:
         n = self._att_stream.draw()
         a, r = self.att, self.rate
-        return [n[0] * a, n[1] * a, n[2] * a, n[3] * r, n[4] * r, n[5] * r]
+        return [n[0] * a[0], n[1] * a[1], n[2] * a[2], n[3] * r[0], n[4] * r[1], n[5] * r[2]]
 
     def position(self) -> list[float]:
         n = self._pos_stream.draw()

@@ -96,8 +96,12 @@ class WindConfig:
 class NoiseConfig:
     """Sensor noise: the vehicle's own loops and its telemetry see the same measurement."""
 
-    attitude_deg: float = field(default=0.0, metadata=spec(ge=0, doc="std per angle"))
-    rate_dps: float = field(default=0.0, metadata=spec(ge=0, doc="std per rate, deg/s"))
+    attitude_deg: float | Vec3 = field(
+        default=0.0, metadata=spec(ge=0, doc="std per angle, or [roll, pitch, yaw]")
+    )
+    rate_dps: float | Vec3 = field(
+        default=0.0, metadata=spec(ge=0, doc="std per rate, deg/s, or [roll, pitch, yaw]")
+    )
     position_m: float = field(default=0.0, metadata=spec(ge=0, doc="std per axis"))
     velocity_ms: float = field(default=0.0, metadata=spec(ge=0, doc="std per axis"))
 

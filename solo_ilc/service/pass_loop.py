@@ -49,6 +49,7 @@ from solo_ilc.link.telemetry import AttitudeSample
 from solo_ilc.link.vehicle import Vehicle
 from solo_ilc.log import IterationLogWriter
 from solo_ilc.mission import MissionReference
+from solo_ilc.service.attitude_watch import AttitudeWatch
 from solo_ilc.service.path_watch import PathWatch
 from solo_ilc.service.thrust import Thrust
 
@@ -391,6 +392,7 @@ class PassFlight(GuardedStream):
         hook: SampleHook | None = None,
         max_path_error_m: float = math.inf,
         min_altitude_m: float = 0.0,
+        attitude_watch: AttitudeWatch | None = None,
         predict: bool = False,
     ) -> None:
         super().__init__(vehicle, mode=mode, n=mission.n, dt=mission.dt)
@@ -405,6 +407,7 @@ class PassFlight(GuardedStream):
             mission.position, mission.dt, writer, max_error_m=max_path_error_m,
             min_altitude_m=min_altitude_m, stop=lambda why: self.stop("strayed", why),
         )  # fmt: skip
+        self.attitude_watch = attitude_watch
 
     def on_event(self, ev: Event) -> None:
         if isinstance(ev, LocalPositionReceived):
@@ -419,6 +422,11 @@ class PassFlight(GuardedStream):
         x1, x2 = s.angles, s.rates
         ahead = self.ahead if self.predict else 0
         out = self.law.step(k, x1, x2, ahead)
+        if self.attitude_watch is not None:
+            why = self.attitude_watch.check(k, out.e1)
+            if why is not None:
+                self.stop("strayed", why)  # no target for this sample, nor after it
+                return
         u = out.u_hat
         thrust = self.thrust(k, x1)
         if self.last_k < 0:

@@ -64,6 +64,7 @@ from solo_ilc.mission import (
 )
 from solo_ilc.service import identification, run_dir, warm_start
 from solo_ilc.service.aftermath import Aftermath, RunStoppedError, hold_here
+from solo_ilc.service.attitude_watch import AttitudeWatch
 from solo_ilc.service.fleet import FleetMember
 from solo_ilc.service.inner_loop import (
     LoopChoice,
@@ -813,6 +814,9 @@ class Run:
             hook=None if hook is None else (lambda k, s: hook(j, k, s)),
             max_path_error_m=cfg.safety.max_path_error_m,
             min_altitude_m=cfg.safety.min_altitude_m,
+            attitude_watch=AttitudeWatch(
+                cfg.safety.max_attitude_error_deg, cfg.safety.max_attitude_error_s, mission.dt
+            ),
             predict=self.report.inner_loop == "arducopter" and cfg.arducopter.predict_delay,
         )  # fmt: skip
         what = "the baseline pass" if baseline else f"pass {j}"

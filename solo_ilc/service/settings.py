@@ -50,6 +50,17 @@ class SafetyConfig:
             "position ends at once; the shipped missions' unlearned first pass stays within",
         ),
     )
+    max_attitude_error_deg: Vec3 = field(
+        default=(20.0, 20.0, 45.0),
+        metadata=spec(
+            gt=0,
+            doc="deg per axis [roll, pitch, yaw]: a pass whose measured attitude stays this "
+            "far from the reference for max_attitude_error_s ends at once (strayed)",
+        ),
+    )
+    max_attitude_error_s: float = field(
+        default=0.2, metadata=spec(gt=0, le=5, doc="s: how long the error must persist")
+    )
     min_altitude_m: float = field(
         default=1.5,
         metadata=spec(ge=0, doc="m above home: a pass that sinks below this ends at once"),

@@ -138,7 +138,7 @@ def test_the_identified_model_is_the_runs_and_identification_npz_what_it_was_fit
 def test_under_sensor_noise_the_learned_term_stays_small_at_the_ends_and_on_the_still_axis(
     nominal: Flown, tmp_path: Path
 ) -> None:
-    """The `noise` scenario refuses the identification (too poor a fit): the run identified
+    """The `white-noise` scenario refuses the identification (too poor a fit): the run identified
     in still air goes on under noise (its run.json, identification and first feedforward)."""
     run = tmp_path / "noisy"
     run.mkdir()
@@ -153,8 +153,8 @@ def test_under_sensor_noise_the_learned_term_stays_small_at_the_ends_and_on_the_
     config.write_text(text)
     report = fly_run(
         options(
-            tmp_path, nominal.mission, scenario="noise", inner_loop="arducopter", iterations=NOISY,
-            run_dir=run, config=config,
+            tmp_path, nominal.mission, scenario="white-noise", inner_loop="arducopter",
+            iterations=NOISY, run_dir=run, config=config,
         )
     )  # fmt: skip
     assert report.exit_code == 0, report.stopped

@@ -92,7 +92,10 @@ def fly_pass(
 
 def test_bundled_scenarios_load() -> None:
     names = scenario_names()
-    bundled = ("nominal", "paper-5.2", "noise", "gusts", "link-faults", "stock-solo", "solo-wifi")
+    bundled = (
+        "nominal", "paper-5.2", "noise", "white-noise", "gusts", "link-faults", "stock-solo",
+        "solo-wifi",
+    )  # fmt: skip
     for name in bundled:
         assert name in names
         load_scenario(name)
@@ -119,7 +122,7 @@ def test_gusts_differ_every_pass_and_repeat_with_the_seed() -> None:
 
 
 def test_noise_is_what_the_loop_and_the_telemetry_both_see() -> None:
-    sim, c = hover_in_nogps(SimOptions(scenario="noise", lockstep=True, seed=2))
+    sim, c = hover_in_nogps(SimOptions(scenario="white-noise", lockstep=True, seed=2))
     d, u_err = fly_pass(sim, c, 0, 3.0)
     # the PID acted on exactly the noisy numbers the telemetry carried
     assert u_err < 1e-12
