@@ -188,8 +188,8 @@ class BootConfig:
         metadata=spec(
             ge=0,
             le=600,
-            doc="s of vehicle time from boot until the EKF uses GPS and home is set "
-            "(ArduCopter's SITL: about 25 s); 0: ready at once",
+            doc="s of vehicle time from boot until the EKF uses GPS (ArduCopter 4.7's "
+            "SITL: 41.6 s; home is set at 0.48 of it); 0: ready at once",
         ),
     )
     throttle_high: bool = field(

@@ -182,7 +182,7 @@ class Commands:
 
     def set_home(self, c: Command) -> int:
         v = self.face.vehicle
-        if not v.boot.position_ok(v.time_us):
+        if not v.boot.home_ready(v.time_us):
             return results.FAILED  # Copter::set_home: no EKF origin yet
         if c.params[0] == 1.0:
             v.set_home(v.location())

@@ -1,21 +1,27 @@
 """ArduCopter's start-up as its pre-arm checks see it, in vehicle time. No IO, no clock.
 
-A real ArduCopter will not arm for tens of seconds after boot: the scheduler starts, the
-EKF aligns its tilt and yaw, the accelerometers must agree for 10 s, the GPS gets a 3D
-fix, and only once the EKF has used the GPS long enough does it set its origin and home.
-ArduCopter's SITL shows the same, about 25 s from boot to the first arm. With R =
-``boot.ready_s`` of the scenario (0: all of it done at boot):
+A real ArduCopter will not arm for tens of seconds after boot: the EKF initialises and
+aligns its tilt and yaw, the accelerometers and then the gyros must agree, the GPS is
+detected, the EKF sets its origin (and home), and only once it uses the GPS is there a
+position to fly GUIDED with. With R = ``boot.ready_s`` of the scenario (0: all of it done
+at boot), the stages are where ArduCopter 4.7's SITL has them, as fractions of the 41.6 s
+its EKF took to use the GPS (first arm 41.7 s; docs/conformance.md, "Start-up, streams,
+acks, GUID_TIMEOUT"):
 
-    0      .. 0.08 R  "System not initialised" (nothing else is checked yet)
-    0.08 R            EKF3 IMU0 initialised; the GPS is detected, no fix yet
-    0.2 R             EKF tilt and yaw aligned: ATTITUDE valid, no "EKF attitude is bad"
-    0.4 R             accelerometers consistent, GPS 3D fix (no "GPS 1: Bad fix")
-    R                 EKF origin set, using GPS: position known, home set, can arm
+    0.107 R  (4.45 s)  EKF3 IMU0 initialised
+    0.139 R  (5.8 s)   EKF tilt and yaw aligned: no "EKF attitude is bad"
+    0.236 R  (9.8 s)   the GPS is detected, with a 3D fix
+    0.321 R  (13.35 s) accelerometers consistent; "Gyros inconsistent" from here
+    0.481 R  (20.0 s)  EKF origin set, home set: "Need Position Estimate" from here
+    0.5625 R (23.4 s)  gyros consistent
+    R        (41.6 s)  EKF using GPS: position known, can arm in GUIDED
 
 The texts are ArduCopter 4.x's (AP_Arming.cpp, AP_Arming_Copter.cpp, the EKF3's), without
 their "PreArm: " / "Arm: " prefix, which depends on who asks (``Vehicle``). Which
-checks run depends on the mode, as ArduCopter's do: the GPS and home checks only in a mode
-that requires a position (``Mode::requires_position``).
+checks run depends on the mode, as ArduCopter's do: the position checks only in a mode
+that requires a position (``Mode::requires_position``), where ``mandatory_gps_checks``
+reports the AHRS ("waiting for home") or the position and returns before the GPS's own
+checks, so "GPS 1: Bad fix" is never seen while booting.
 
 Two refusals never clear, for tests of a vehicle that will not arm: the hardware safety
 switch left on (a pre-arm failure) and the pilot's throttle held up (an arming check).
@@ -54,6 +60,16 @@ EKF_NAVIGATING = (
 )
 
 
+# the stages, as fractions of R: ArduCopter 4.7's SITL's times over its 41.6 s (a check
+# that cleared between two arms 0.5 s apart: half-way)
+_EKF_INIT = 0.107
+_ALIGNED = 0.139
+_GPS = 0.236
+_ACCELS = 0.321
+_HOME = 0.481
+_GYROS = 0.5625
+
+
 @dataclass(frozen=True)
 class _Milestone:
     at_us: int
@@ -64,9 +80,12 @@ class Boot:
     def __init__(self, config: BootConfig) -> None:
         r_us = round(config.ready_s * 1e6)
         self.config = config
-        self.init_us = round(0.08 * r_us)
-        self.aligned_us = round(0.2 * r_us)
-        self.settled_us = round(0.4 * r_us)
+        self.init_us = round(_EKF_INIT * r_us)
+        self.aligned_us = round(_ALIGNED * r_us)
+        self.gps_us = round(_GPS * r_us)
+        self.accels_us = round(_ACCELS * r_us)
+        self.home_us = round(_HOME * r_us)
+        self.gyros_us = round(_GYROS * r_us)
         self.ready_us = r_us
         self._milestones = [
             _Milestone(self.init_us, ("EKF3 IMU0 initialised",)),
@@ -77,7 +96,9 @@ class Boot:
                     "EKF3 IMU0 MAG0 initial yaw alignment complete",
                 ),
             ),
-            _Milestone(self.ready_us, ("EKF3 IMU0 origin set", "EKF3 IMU0 is using GPS")),
+            _Milestone(self.gps_us, ("GPS 1: detected u-blox",)),
+            _Milestone(self.home_us, ("EKF3 IMU0 origin set",)),
+            _Milestone(self.ready_us, ("EKF3 IMU0 is using GPS",)),
         ]
         self._passed = 0 if r_us > 0 else len(self._milestones)  # ready_s 0: a silent boot
         self._next_display_us = PREARM_DISPLAY_US
@@ -91,13 +112,15 @@ class Boot:
         return now_us >= self.aligned_us
 
     def gps_fix(self, now_us: int) -> int:
-        """GPS_RAW_INT's fix_type: no GPS until detected, then no fix, then 3D."""
-        if now_us < self.init_us:
-            return int(M.GPS_FIX_TYPE_NO_GPS)
-        return int(M.GPS_FIX_TYPE_3D_FIX if now_us >= self.settled_us else M.GPS_FIX_TYPE_NO_FIX)
+        """GPS_RAW_INT's fix_type: no GPS until detected, then the SITL's instant 3D fix."""
+        return int(M.GPS_FIX_TYPE_3D_FIX if now_us >= self.gps_us else M.GPS_FIX_TYPE_NO_GPS)
+
+    def home_ready(self, now_us: int) -> bool:
+        """The EKF has its origin: home can be set (and is, at once)."""
+        return now_us >= self.home_us
 
     def position_ok(self, now_us: int) -> bool:
-        """The EKF navigates with GPS: its origin and the vehicle's home are set."""
+        """The EKF navigates with GPS: a mode that needs a position can arm."""
         return now_us >= self.ready_us
 
     def ekf_flags(self, now_us: int) -> int:
@@ -111,20 +134,21 @@ class Boot:
 
     def prearm_failures(self, now_us: int, *, requires_position: bool) -> list[str]:
         """AP_Arming_Copter::run_pre_arm_checks: every failing check, in its order."""
-        if not self.initialised(now_us):
-            return ["System not initialised"]  # it returns before any other check
         out: list[str] = []
         if self.config.safety_switch:
             out.append("Hardware safety switch")
-        if now_us < self.settled_us:
+        # ins_checks stops at the accelerometers, so the gyros show only after them
+        if now_us < self.accels_us:
             out.append("Accels inconsistent")
+        elif now_us < self.gyros_us:
+            out.append("Gyros inconsistent")
         if not self.attitude_valid(now_us):
             out.append("EKF attitude is bad")
         if requires_position:
-            if self.gps_fix(now_us) < M.GPS_FIX_TYPE_3D_FIX:
-                out.append("GPS 1: Bad fix")
-            elif not self.position_ok(now_us):
+            if not self.home_ready(now_us):
                 out.append("AHRS: waiting for home")
+            elif not self.position_ok(now_us):
+                out.append("Need Position Estimate")
         return out
 
     def arm_failures(self, *, gcs_guided: bool) -> list[str]:

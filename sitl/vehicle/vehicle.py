@@ -86,9 +86,9 @@ class Vehicle:
         self.boot = Boot(scenario.boot)
         self.origin = Location(h.lat, h.lon, h.alt)
         self.home = self.origin  # where home will be; HOME_POSITION waits for home_set
-        self.home_set = self.boot.position_ok(0)
+        self.home_set = self.boot.home_ready(0)
         self.home_changed = self.home_set
-        self._boot_done = self.home_set
+        self._boot_done = self.boot.position_ok(0)
         self.time_us = 0
         self.armed = False
         self.auto_armed = False
@@ -527,16 +527,15 @@ class Vehicle:
             self._boot_checks()
 
     def _boot_checks(self) -> None:
-        """The start-up's milestones as they pass, home once the EKF knows where it is, and
+        """The start-up's milestones as they pass, home once the EKF has its origin, and
         the failing pre-arm checks every 30 s while disarmed (AP_Arming::update)."""
         now, boot = self.time_us, self.boot
         if not self._boot_done:
             for text in boot.milestones(now):
                 self.text(mavlink.MAV_SEVERITY_INFO, text)
-            if boot.position_ok(now):
-                self._boot_done = True
-                if not self.home_set:
-                    self.set_home(self.location())
+            if boot.home_ready(now) and not self.home_set:
+                self.set_home(self.location())
+            self._boot_done = boot.position_ok(now)
         if not self.armed and boot.display_due(now):
             for text in self.prearm_failures():
                 self.text(mavlink.MAV_SEVERITY_CRITICAL, f"PreArm: {text}")

@@ -97,7 +97,7 @@ class PreflightConfig:
             gt=0,
             le=3600,
             doc="how long mode change, arming and take-off wait for refusals that clear "
-            "by themselves (ArduCopter's SITL needs about 25 s after boot)",
+            "by themselves (ArduCopter 4.7's SITL first arms 41.7 s after boot)",
         ),
     )
     retry_s: float = field(

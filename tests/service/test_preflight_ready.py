@@ -111,9 +111,10 @@ def _ready_wait(
 ) -> tuple[str, WireTap]:
     """Preflight against a booting simulator, then the change into GUIDED and the arm as
     ``fly`` does them; ``stale``: only once the bit is healthy in the boot's STABILIZE
-    (0.4 of the boot, the checks there want no position), so the change into GUIDED meets
-    a bit computed for the mode before. A ``firmware`` ``fly`` refuses (solo-3.3, no
-    SET_ATTITUDE_TARGET) is asked only its capabilities: the wait is what is tried."""
+    (0.56 of the boot, the gyros agree; the checks there want no position, and home is
+    set), so the change into GUIDED meets a bit computed for the mode before. A
+    ``firmware`` ``fly`` refuses (solo-3.3, no SET_ATTITUDE_TARGET) is asked only its
+    capabilities: the wait is what is tried."""
     cfg = load_config(DEFAULT_CONFIG)
     spec = SimulatorSpec(
         scenario=boot_scenario(tmp_path, ready_s=ready_s), inner_loop="paper", firmware=firmware
@@ -132,7 +133,7 @@ def _ready_wait(
                 await v.detect_capabilities()
             if stale:
                 await v.wait_for(lambda: state().prearm_ok is True, ready_s, "STABILIZE's bit")
-                assert not state().home
+                assert state().home  # with the EKF's origin, before the EKF uses the GPS
             ready = ReadyWait(v, cfg.preflight, Console(stream=out))
             await ready.set_mode("GUIDED")
             await ready.arm()
@@ -167,18 +168,18 @@ def test_a_stale_bit_lets_an_arm_through_whose_arm_refusal_is_waited_out_until_r
         for f in tap.frames[first : _arm_ack(tap, first) + 1]
         if f.direction == "rx" and f.msg_type == "STATUSTEXT"
     ]
-    assert refusal == ["Arm: AHRS: waiting for home"] and clears_by_itself(refusal[0])
+    assert refusal == ["Arm: Need Position Estimate"] and clears_by_itself(refusal[0])
     # the arm's own refusal is a reason shown like the pre-arm checks', and then the bit
     # (now computed for GUIDED) is waited on again, not the arm sent every retry_s. Whether
     # the line shows the stale bit or the next SYS_STATUS's is the machine's timing.
     assert re.search(
         r"waiting for the vehicle: pre-arm (ok|failing), EKF aligned, no position, GPS 3D "
-        r"fix, no home; Arm: AHRS: waiting for home \(",
+        r"fix, home set; Arm: Need Position Estimate \(",
         said,
     ), said
-    assert "PreArm: AHRS: waiting for home" in said
+    assert "PreArm: Need Position Estimate" in said
     assert said.count("vehicle ready: ") == 1
-    assert said.index("Arm: AHRS") < said.index("vehicle ready: ")
+    assert said.index("Arm: Need Position Estimate") < said.index("vehicle ready: ")
     assert len(_arms(tap)) == 2
     home = tap.index(lambda f: f.direction == "rx" and f.msg_type == "HOME_POSITION")
     assert home < _arms(tap)[1] < _accepted_arm(tap)
@@ -219,12 +220,12 @@ def test_a_boot_longer_than_the_timeout_gives_up_naming_the_last_reasons(
     config.write_text(text.replace("  ready_timeout_s: 120.0", "  ready_timeout_s: 10.0"))
     mission = sine_mission(tmp_path, 6.0)
     opts = options(
-        tmp_path, mission, scenario=boot_scenario(tmp_path, ready_s=100.0), config=config
+        tmp_path, mission, scenario=boot_scenario(tmp_path, ready_s=200.0), config=config
     )
     assert execute(opts, json_output=False) == EXIT_REFUSED
     err = capsys.readouterr().err
     assert "not ready within 10 s (preflight.ready_timeout_s)" in err
-    # 10 s into a 100 s boot the EKF is not aligned yet, and it said so
+    # 10 s into a 200 s boot the EKF is not aligned yet (at 28 s), and it said so
     last = err.rsplit("it last said: ", 1)[1]
     assert "PreArm: EKF attitude is bad" in last and "pre-arm failing" in err
 

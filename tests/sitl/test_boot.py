@@ -17,11 +17,11 @@ _EKF_NAVIGATING = M.EKF_ATTITUDE | M.EKF_POS_HORIZ_ABS | M.EKF_PRED_POS_HORIZ_AB
 _PREARM = M.MAV_SYS_STATUS_PREARM_CHECK
 # what ArduCopter 4.x says while it boots (AP_Arming.cpp, AP_Arming_Copter.cpp)
 BOOT_REASONS = {
-    "System not initialised",
     "Accels inconsistent",
+    "Gyros inconsistent",
     "EKF attitude is bad",
-    "GPS 1: Bad fix",
     "AHRS: waiting for home",
+    "Need Position Estimate",
 }
 
 
@@ -76,11 +76,17 @@ def test_boot_refuses_to_arm_until_ready_and_reports_it(tmp_path: Path) -> None:
         assert result == M.MAV_RESULT_FAILED
         assert said and {t.removeprefix("Arm: ") for t in said} <= BOOT_REASONS
         assert command(c, M.MAV_CMD_GET_HOME_POSITION).result == M.MAV_RESULT_FAILED
-        record_until(c, 0.5 * READY_S, seen)
-        # IMUs settled, EKF aligned, GPS fixed: only home is missing (issue 11's text)
-        assert arm(c) == (M.MAV_RESULT_FAILED, ["Arm: AHRS: waiting for home"])
+        record_until(c, 0.4 * READY_S, seen)
+        # EKF aligned, GPS fixed, accelerometers agree: the gyros and home (issue 11's text)
+        assert arm(c) == (
+            M.MAV_RESULT_FAILED,
+            ["Arm: Gyros inconsistent", "Arm: AHRS: waiting for home"],
+        )
+        record_until(c, 0.6 * READY_S, seen)
+        # home set with the EKF's origin; the EKF does not use the GPS yet
+        assert arm(c) == (M.MAV_RESULT_FAILED, ["Arm: Need Position Estimate"])
         assert command(c, M.MAV_CMD_RUN_PREARM_CHECKS).result == M.MAV_RESULT_ACCEPTED
-        wait_for(c, "STATUSTEXT", lambda m: m.text == "PreArm: AHRS: waiting for home")
+        wait_for(c, "STATUSTEXT", lambda m: m.text == "PreArm: Need Position Estimate")
         record_until(c, READY_S + 1.0, seen)
         assert arm(c) == (M.MAV_RESULT_ACCEPTED, [])
     assert all(
@@ -106,9 +112,11 @@ def test_boot_refuses_to_arm_until_ready_and_reports_it(tmp_path: Path) -> None:
     home, _ = first_and_last(seen, "HOME_POSITION", lambda m: True)
     assert unaligned < aligned[0] <= aligned[1] < navigating
     assert no_fix < fix < navigating
-    # ready when the EKF navigates: the pre-arm bit, home and the EKF's flags together
-    assert failing < passing and failing < home and failing < navigating
-    assert max(passing, home, navigating) - min(passing, home, navigating) <= 0.2
+    # home comes with the EKF's origin, about half-way; ready when the EKF navigates: the
+    # pre-arm bit and the EKF's flags together
+    assert home < failing < passing and failing < navigating
+    assert 0.4 * READY_S < home < 0.6 * READY_S
+    assert abs(passing - navigating) <= 0.2
     assert navigating <= READY_S + 0.2
     for text in ("EKF3 IMU0 tilt alignment complete", "EKF3 IMU0 is using GPS"):
         assert text in texts(c)
