@@ -149,6 +149,15 @@ class Client:
             raise TimingError(f"{name} at {hz:g} Hz refused: result {ack.msg.result}")
         return ack
 
+    def send_together(self, *msgs: Any) -> None:
+        """Several messages in one write, as fly sends a target and its pass marker: the
+        simulator's lockstep reads them as one answer (docs/link.md)."""
+        bufs = []
+        for m in msgs:
+            bufs.append(m.pack(self.conn.mav))
+            self.conn.mav.seq = (self.conn.mav.seq + 1) % 256
+        self.conn.write(b"".join(bufs))
+
     def data_stream(self, stream: int, hz: int) -> None:
         self.conn.mav.request_data_stream_send(*self.target, stream, hz, 1 if hz > 0 else 0)
 

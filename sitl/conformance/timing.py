@@ -29,6 +29,7 @@ from typing import Any
 from sitl.conformance.mavclient import Client, M, Received, Sent, TimingError
 from sitl.conformance.ours import DEFAULT_ARGS as DEFAULT_SOLO_SITL
 from sitl.conformance.ours import solo_sitl
+from sitl.conformance.timing_rows import load_sitl, markdown, timing_rows
 from solo_ilc.link.quaternion import from_euler
 
 DEFAULT_WINDOW_HEARTBEATS = 2
@@ -294,13 +295,16 @@ def take_off(c: Client) -> dict[str, float]:
 
 def _send_target(c: Client, key_ms: int, roll: float, yaw: float, *, last: bool) -> None:
     # time_boot_ms = the sample answered: the bundled simulator's lockstep key, ignored
-    # by ArduCopter; the pass-end marker tells the simulator the answers stop on purpose
-    c.conn.mav.set_attitude_target_send(
+    # by ArduCopter; the pass-end marker, in the same write, tells the simulator the
+    # answers stop on purpose (ArduCopter ignores it)
+    target = M.MAVLink_set_attitude_target_message(
         key_ms, *c.target, _IGNORE_BODY_RATES, from_euler(roll, 0.0, yaw), 0, 0, 0,
         _HOLD_ALTITUDE,
     )  # fmt: skip
     if last:
-        c.conn.mav.named_value_int_send(key_ms, b"ILC_PASS", -1)
+        c.send_together(target, M.MAVLink_named_value_int_message(key_ms, b"ILC_PASS", -1))
+    else:
+        c.send_together(target)
 
 
 def _euler_of_target(m: Any) -> tuple[float, float]:
@@ -395,6 +399,11 @@ def main() -> None:
         default=shlex.join(DEFAULT_SOLO_SITL),
         help="solo-sitl's arguments, for the endpoint 'solo-sitl' (default: %(default)s)",
     )
+    ap.add_argument(
+        "--table",
+        action="store_true",
+        help="print the conformance rows against the SITL's recorded numbers, not the JSON",
+    )
     a = ap.parse_args()
     if a.endpoint == "solo-sitl":
         with solo_sitl(shlex.split(a.sitl_args)) as endpoint:
@@ -404,7 +413,7 @@ def main() -> None:
     text = json.dumps(got, indent=1, sort_keys=True)
     if a.out:
         a.out.write_text(text + "\n")
-    print(text)
+    print(markdown(timing_rows(load_sitl(), got)) if a.table else text)
 
 
 if __name__ == "__main__":
