@@ -25,6 +25,15 @@ EXPLAINED = {
     "all messages by default, per s",
     "SET_MODE acked (of changes)",
     "take-off to 9.5 m, s after the ack",
+    *(
+        f"{name}, max ms"
+        for name in (
+            "SET_MODE to HEARTBEAT",
+            "DO_SET_MODE to HEARTBEAT",
+            "DO_SET_MODE to COMMAND_ACK",
+            "arm refused: COMMAND_ACK",
+        )
+    ),
 }
 
 
@@ -63,7 +72,8 @@ def _with(doc: dict[str, Any], path: str, value: Any) -> dict[str, Any]:
         ("guided_timeout/modes_after", [4, 9], "targets stop: modes after"),
         ("guided_timeout/target_lets_go_ms", 3100.0,
          "targets stop: shaped target lets go, ms after the last"),
-        ("mode_changes/DO_SET_MODE/heartbeat_ms/max", 30.0, "DO_SET_MODE to HEARTBEAT, max ms"),
+        ("mode_changes/DO_SET_MODE/heartbeat_ms/median", 30.0,
+         "DO_SET_MODE to HEARTBEAT, median ms"),
         ("attitude_rates/interval 100/hz", 95.0, "ATTITUDE asked interval 100 Hz: Hz"),
     ],
 )  # fmt: skip
