@@ -91,14 +91,14 @@ def _startup(r: _Rows) -> None:
     r.add(
         "SYS_STATUS pre-arm bit healthy, s", "arming/prearm_healthy_s",
         "explained: the SITL's bit is its 1 Hz pre-arm run's; the arm retried every "
-        "0.5 s got in first", None,
+        "0.5 s got in first (P)", None,
     )  # fmt: skip
     sitl, ours = _reasons(r.sitl), _reasons(r.ours)
     missing = set(sitl) - set(ours)
     r.value(
         "pre-arm reasons in GUIDED (Arm:/PreArm:)", ", ".join(sorted(sitl)),
         ", ".join(sorted(ours)),
-        "the SITL's, less Need Alt Estimate (explained)",
+        "the SITL's, less Need Alt Estimate (N)",
         set(ours) <= set(sitl) and missing <= UNMODELLED_REASONS,
     )  # fmt: skip
     for reason in sorted(set(sitl) - UNMODELLED_REASONS):
@@ -117,7 +117,8 @@ def _streams(r: _Rows) -> None:
     r.value("ATTITUDE by default (nothing asked), Hz", a, b, "equal (a client must ask)", a == b)
     r.add(
         "all messages by default, per s", "default_rates_hz",
-        "explained: the SITL also sends PARAM_VALUE (3/s) and more STATUSTEXT at boot", None,
+        "explained: the SITL also sends PARAM_VALUE (3/s) and more STATUSTEXT at boot (D)",
+        None,
     )  # fmt: skip
     for req in ("interval 100", "interval 50", "data_stream 100"):
         base = f"attitude_rates/{req}"
@@ -141,7 +142,7 @@ def _acks(r: _Rows) -> None:
     r.add(
         "SET_MODE acked (of changes)", "mode_changes/SET_MODE/acked",
         "explained: 4.7 sends no ack for the SET_MODE message (ArduPilot 3f2c82d, 2024); "
-        "ours answers as 4.5.7 (its banner) does; fly confirms a mode by HEARTBEAT", None,
+        "ours answers as 4.5.7 (its banner) does; fly confirms a mode by HEARTBEAT (M)", None,
     )  # fmt: skip
     for name, path in (
         ("SET_MODE to HEARTBEAT", "mode_changes/SET_MODE/heartbeat_ms"),
@@ -151,7 +152,7 @@ def _acks(r: _Rows) -> None:
     ):
         r.add(f"{name}, median ms", f"{path}/median", lat, _at_most_plus(SAMPLE_MS))
         # the SITL runs in real time: a busy machine delays one now and then (docs, L)
-        r.add(f"{name}, max ms", f"{path}/max", "explained: the SITL's machine's load", None)
+        r.add(f"{name}, max ms", f"{path}/max", "explained: the SITL's machine's load (L)", None)
     r.add("arm accepted: COMMAND_ACK, ms", "arming/arm_ack_ms", lat, _at_most_plus(SAMPLE_MS))
     r.add(
         "arm accepted: HEARTBEAT armed, ms", "arming/arm_heartbeat_ms",
@@ -161,8 +162,8 @@ def _acks(r: _Rows) -> None:
     r.add("NAV_TAKEOFF: COMMAND_ACK, ms", "takeoff/ack_ms", lat, _at_most_plus(SAMPLE_MS))
     r.add(
         "take-off to 9.5 m, s after the ack", "takeoff/to_9_5_m_s",
-        "explained: ours climbs at WPNAV_SPEED_UP without ArduCopter's spool-up and "
-        "acceleration limits; fly waits for the altitude", None,
+        "explained: ours ramps its altitude target at WPNAV_SPEED_UP, without the "
+        "SITL's spool-up and acceleration limits; fly waits for the altitude (K)", None,
     )  # fmt: skip
 
 
