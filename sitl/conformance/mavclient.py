@@ -9,6 +9,7 @@ its client lets it. Nothing here is simulator-specific: any MAVLink endpoint wil
 
 from __future__ import annotations
 
+import statistics
 import sys
 import time
 from collections.abc import Callable, Iterable
@@ -41,6 +42,17 @@ class Received:
 class Sent:
     wall: float
     vehicle_ms: int
+
+
+def latency(sent: Sent, got: Received) -> dict[str, float]:
+    return {
+        "ms": float(got.vehicle_ms - sent.vehicle_ms),
+        "wall_ms": (got.wall - sent.wall) * 1e3,
+    }
+
+
+def summary(values: list[float]) -> dict[str, float]:
+    return {"median": statistics.median(values), "max": max(values), "min": min(values)}
 
 
 class Client:
