@@ -22,7 +22,7 @@ BOOT_S = 1.0  # the arm retry (0.5 s) and the SITL's own run-to-run spread (docs
 RATE_REL = 0.01  # ATTITUDE's rate: both schedule it on the loop, exactly
 SPACING_MS = 2.0  # the SITL's ATTITUDE comes 8-12 ms apart now and then (shared README)
 SLOW_STREAM_HZ = 0.34  # one message more or fewer in the 3 s window
-TIMEOUT_MS = 20.0  # ATTITUDE_TARGET's 20 ms spacing, and T of the attitude rows
+TIMEOUT_MS = 20.0  # two 10 ms samples (the last target's, the let-go's), T of the attitude rows
 LEVEL_DEG = 0.1
 ALT_HOLD_M = 0.1
 # the SITL's arm checks that the simulator does not model (docs: why it does not matter)
@@ -30,9 +30,14 @@ UNMODELLED_REASONS = frozenset({"Need Alt Estimate"})
 
 
 def load_sitl(run: int = 0) -> dict[str, Any]:
-    """One of the SITL's recorded runs (0: the one the rows compare with, 1: its repeat)."""
+    """One of the SITL's recorded runs (0: the one the rows compare with; the others are
+    its repeats)."""
     doc: dict[str, Any] = json.loads(SITL_TIMING.read_text())["runs"][run]
     return doc
+
+
+def sitl_runs() -> int:
+    return len(json.loads(SITL_TIMING.read_text())["runs"])
 
 
 @dataclass(frozen=True)

@@ -70,7 +70,8 @@ def fly_streams(c: Client) -> None:
     for name, hz in FLY_STREAMS.items():
         c.message_interval(name, hz)
     c.message_interval("ATTITUDE", 100.0)
-    c.message_interval("ATTITUDE_TARGET", 50.0)
+    # the GUID_TIMEOUT let-go is read off it: at 100 Hz to the ATTITUDE's 10 ms
+    c.message_interval("ATTITUDE_TARGET", 100.0)
 
 
 def attitude_rates(c: Client) -> dict[str, Any]:

@@ -14,7 +14,7 @@ import pytest
 
 from sitl.conformance.ours import solo_sitl
 from sitl.conformance.timing import record
-from sitl.conformance.timing_rows import TimingRow, load_sitl, timing_rows
+from sitl.conformance.timing_rows import TimingRow, load_sitl, sitl_runs, timing_rows
 
 SITL = load_sitl()
 KEYS = [row.key for row in timing_rows(SITL, SITL)]
@@ -89,7 +89,8 @@ def test_a_reason_the_sitl_never_gave_is_caught() -> None:
     assert not rows["pre-arm reasons in GUIDED (Arm:/PreArm:)"].ok
 
 
-def test_the_sitls_repeat_keeps_every_row() -> None:
+@pytest.mark.parametrize("run", range(1, sitl_runs()))
+def test_the_sitls_repeats_keep_every_row(run: int) -> None:
     """The tolerances are not tighter than the SITL's own run-to-run spread."""
-    bad = [row for row in timing_rows(SITL, load_sitl(1)) if not row.ok]
+    bad = [row for row in timing_rows(SITL, load_sitl(run)) if not row.ok]
     assert not bad, [(r.key, r.sitl, r.ours) for r in bad]
