@@ -25,8 +25,6 @@ SLOW_STREAM_HZ = 0.34  # one message more or fewer in the 3 s window
 TIMEOUT_MS = 20.0  # two 10 ms samples (the last target's, the let-go's), T of the attitude rows
 LEVEL_DEG = 0.1
 ALT_HOLD_M = 0.1
-# the SITL's arm checks that the simulator does not model (docs: why it does not matter)
-UNMODELLED_REASONS = frozenset({"Need Alt Estimate"})
 
 
 def load_sitl(run: int = 0) -> dict[str, Any]:
@@ -99,14 +97,11 @@ def _startup(r: _Rows) -> None:
         "0.5 s got in first (P)", None,
     )  # fmt: skip
     sitl, ours = _reasons(r.sitl), _reasons(r.ours)
-    missing = set(sitl) - set(ours)
     r.value(
         "pre-arm reasons in GUIDED (Arm:/PreArm:)", ", ".join(sorted(sitl)),
-        ", ".join(sorted(ours)),
-        "the SITL's, less Need Alt Estimate (N)",
-        set(ours) <= set(sitl) and missing <= UNMODELLED_REASONS,
+        ", ".join(sorted(ours)), "the same", set(ours) == set(sitl),
     )  # fmt: skip
-    for reason in sorted(set(sitl) - UNMODELLED_REASONS):
+    for reason in sorted(sitl):
         for edge in ("first_s", "last_s"):
             a, b = sitl[reason][edge], ours.get(reason, {}).get(edge)
             ok = b is not None and abs(b - a) <= BOOT_S

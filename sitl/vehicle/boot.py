@@ -21,7 +21,8 @@ their "PreArm: " / "Arm: " prefix, which depends on who asks (``Vehicle``). Whic
 checks run depends on the mode, as ArduCopter's do: the position checks only in a mode
 that requires a position (``Mode::requires_position``), where ``mandatory_gps_checks``
 reports the AHRS ("waiting for home") or the position and returns before the GPS's own
-checks, so "GPS 1: Bad fix" is never seen while booting.
+checks, so "GPS 1: Bad fix" is never seen while booting; and "Need Alt Estimate" until the
+EKF aligns, in a mode without manual throttle (``Mode.manual_throttle``).
 
 Two refusals never clear, for tests of a vehicle that will not arm: the hardware safety
 switch left on (a pre-arm failure) and the pilot's throttle held up (an arming check).
@@ -132,11 +133,15 @@ class Boot:
 
     # ---- the checks ------------------------------------------------------------------------
 
-    def prearm_failures(self, now_us: int, *, requires_position: bool) -> list[str]:
-        """AP_Arming_Copter::run_pre_arm_checks: every failing check, in its order."""
+    def prearm_failures(
+        self, now_us: int, *, requires_position: bool, manual_throttle: bool
+    ) -> list[str]:
+        """AP_Arming_Copter::run_pre_arm_checks: every failing check, in the order the
+        SITL's arm refusals list them."""
         out: list[str] = []
         if self.config.safety_switch:
             out.append("Hardware safety switch")
+        out += self._alt_failures(now_us, manual_throttle=manual_throttle)
         # ins_checks stops at the accelerometers, so the gyros show only after them
         if now_us < self.accels_us:
             out.append("Accels inconsistent")
@@ -159,11 +164,19 @@ class Boot:
             return []
         return ["Throttle (RC3) is not neutral" if gcs_guided else "Throttle too high"]
 
-    def mandatory_failures(self, now_us: int, *, requires_position: bool) -> list[str]:
+    def mandatory_failures(
+        self, now_us: int, *, requires_position: bool, manual_throttle: bool
+    ) -> list[str]:
         """What a forced arm still checks (AP_Arming_Copter::mandatory_checks)."""
+        out = self._alt_failures(now_us, manual_throttle=manual_throttle)
         if requires_position and not self.position_ok(now_us):
-            return ["Need Position Estimate"]
-        return []
+            out.append("Need Position Estimate")
+        return out
+
+    def _alt_failures(self, now_us: int, *, manual_throttle: bool) -> list[str]:
+        """AP_Arming_Copter::alt_checks: a mode that holds altitude needs the EKF's, which
+        comes with its alignment."""
+        return [] if manual_throttle or self.attitude_valid(now_us) else ["Need Alt Estimate"]
 
     # ---- as time passes -----------------------------------------------------------------
 

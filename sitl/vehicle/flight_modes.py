@@ -34,6 +34,7 @@ class Mode:
     user_takeoff = False  # Mode::has_user_takeoff
     guided = False  # in_guided_mode(): SET_ATTITUDE_TARGET is honoured
     requires_position = False  # Mode::requires_position: arming waits for the EKF's
+    manual_throttle = False  # Mode::has_manual_throttle: no "Need Alt Estimate" check
 
     def enter(self, v: Vehicle) -> str | None:
         """Start the mode; a returned string is the reason it refused."""
@@ -79,6 +80,7 @@ class Takeoff:
 
 class Stabilize(Mode):
     number, name = mavlink.COPTER_MODE_STABILIZE, "STABILIZE"
+    manual_throttle = True
 
     def enter(self, v: Vehicle) -> str | None:
         self.yaw = v.target_yaw()

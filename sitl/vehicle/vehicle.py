@@ -356,7 +356,9 @@ class Vehicle:
         if self.armed:
             return []
         return self.boot.prearm_failures(
-            self.time_us, requires_position=self.mode.requires_position
+            self.time_us,
+            requires_position=self.mode.requires_position,
+            manual_throttle=self.mode.manual_throttle,
         )
 
     def try_arm(self, force: bool) -> list[str]:
@@ -368,7 +370,11 @@ class Vehicle:
             return []
         needs_position = self.mode.requires_position
         if force:
-            failing = self.boot.mandatory_failures(self.time_us, requires_position=needs_position)
+            failing = self.boot.mandatory_failures(
+                self.time_us,
+                requires_position=needs_position,
+                manual_throttle=self.mode.manual_throttle,
+            )
         else:
             failing = self.prearm_failures()
         if failing:

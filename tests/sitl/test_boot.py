@@ -17,6 +17,7 @@ _EKF_NAVIGATING = M.EKF_ATTITUDE | M.EKF_POS_HORIZ_ABS | M.EKF_PRED_POS_HORIZ_AB
 _PREARM = M.MAV_SYS_STATUS_PREARM_CHECK
 # what ArduCopter 4.x says while it boots (AP_Arming.cpp, AP_Arming_Copter.cpp)
 BOOT_REASONS = {
+    "Need Alt Estimate",
     "Accels inconsistent",
     "Gyros inconsistent",
     "EKF attitude is bad",
