@@ -109,3 +109,31 @@ def fly_on_sitl(
     out = (work / "fly.json").read_text() if (work / "fly.json").exists() else ""
     err = (work / "fly.err").read_text() if (work / "fly.err").exists() else ""
     return SitlFlight(proc.returncode, json.loads(out) if out.strip() else None, run, work, err)
+
+
+def run_beside_sitl(
+    tmp: Path, client: list[str], *, solo: bool = True, timeout_s: float = 600.0
+) -> tuple[int, Path]:
+    """``client`` (an argv) run in the SITL's network namespace against a freshly wiped
+    SITL, from the repository root; its return code and the work directory (the SITL's
+    output in ``sitl.out``, the client's in ``client.out`` / ``client.err``)."""
+    if shutil.which("unshare") is None:
+        pytest.fail("ARDUPILOT_SITL is set but unshare(1) is missing: the SITL may not run here")
+    work = tmp / "sitl"
+    work.mkdir()
+    defaults = str(copter_defaults())
+    if solo:
+        defaults += f",{solo_tune(work / 'solo-tune.parm')}"
+    sitl = [SITL, "--model", "quad", "--speedup", "1", "-I0", "--wipe", "--defaults", defaults,
+            "--home", HOME]  # fmt: skip
+    out, repo = shlex.quote(str(work)), shlex.quote(str(Path(__file__).resolve().parents[2]))
+    script = (
+        f"set -u; ip link set lo up; cd {out}; "
+        + shlex.join(sitl) + " > sitl.out 2>&1 & sitl=$!; "
+        + f"cd {repo}; " + shlex.join(client)
+        + f" > {out}/client.out 2> {out}/client.err; rc=$?; "
+        "kill $sitl 2>/dev/null; wait $sitl 2>/dev/null; exit $rc"
+    )  # fmt: skip
+    unshare = ["unshare", "-n"] if os.geteuid() == 0 else ["unshare", "-rn"]
+    proc = subprocess.run([*unshare, "sh", "-c", script], timeout=timeout_s, check=False)
+    return proc.returncode, work
