@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -43,7 +44,7 @@ _ARM_PREFIXES = ("PreArm: ", "Arm: ")
 # ---- modes, arming, take-off ---------------------------------------------------------------
 
 
-def _mode_heartbeat(mode: int) -> Any:
+def _mode_heartbeat(mode: int) -> Callable[[Any], bool]:
     return lambda m: m.get_srcComponent() == 1 and m.custom_mode == mode
 
 
@@ -122,7 +123,7 @@ def arm_when_ready(c: Client) -> dict[str, Any]:
         if c.vehicle_ms > deadline_ms:
             raise TimingError(f"not armed {ARM_TIMEOUT_S:g} s after boot")
         beat = c.last("HEARTBEAT")
-        if beat is not None and beat.msg.custom_mode != M.COPTER_MODE_GUIDED:
+        if beat is not None and not _mode_heartbeat(M.COPTER_MODE_GUIDED)(beat.msg):
             # ArduPilot's SITL: its RC comes up at about 2.6 s and the mode switch
             # selects its mode then, as a pilot's would; back to GUIDED, as a pilot would
             change_mode(c, "SET_MODE", M.COPTER_MODE_GUIDED)
