@@ -53,6 +53,12 @@ safety:
   max_path_error_m: 20.0      # a waypoint pass this far from its plan ends at once (pass 0 of
                               # circle-climb, unlearned, strays 16.1 m: position is open loop)
   min_altitude_m: 1.5         # m above home: a pass below this ends at once
+  # A pass whose attitude stays this far from the reference (deg, roll/pitch/yaw) this long
+  # ends at once: an outer loop gone unstable over a loop its model got wrong (ArduPilot's
+  # SITL spun 180 deg in yaw at c 20, mu 10 with a margin check that passed). The shipped
+  # missions' unlearned first pass stays under 0.5 deg, ArduCopter alone under 3.3.
+  max_attitude_error_deg: [20.0, 20.0, 45.0]
+  max_attitude_error_s: 0.2
 
 preflight:                    # a vehicle that is not ready yet (its start-up: IMU, EKF, GPS, home)
   ready_timeout_s: 120.0      # mode change, arming and take-off wait this long for refusals that clear
@@ -101,6 +107,11 @@ arducopter:                   # learning over ArduCopter's own loop: overrides o
   # 4.1 deg there, growing); tapered (those, and the step faded over 0.2 s at 2 Hz) keeps
   # the ends at the middle's 0.2 deg, at the same still-air result (docs/robustness.md).
   qfilter_edges: tapered
+  # Each pass learns lambda times the share of its S the last pass predicts (the Kalman
+  # gain of stochastic ILC, control/noise_gain.py): in still air that share stays near 1
+  # (solo-sine, pass 9: 0.095 deg s^2 either way); at the floor on ArduPilot's SITL the
+  # pass-to-pass noise sits in the band the mission flies, and a fixed lambda learns it in.
+  learning_gain: noise-adaptive
   learning_lead: 0
   rates: difference           # S from the angles' forward difference, not the gyro
   # An axis whose reference does not move (the held yaw of solo-sine) learns only the

@@ -96,8 +96,12 @@ class WindConfig:
 class NoiseConfig:
     """Sensor noise: the vehicle's own loops and its telemetry see the same measurement."""
 
-    attitude_deg: float = field(default=0.0, metadata=spec(ge=0, doc="std per angle"))
-    rate_dps: float = field(default=0.0, metadata=spec(ge=0, doc="std per rate, deg/s"))
+    attitude_deg: float | Vec3 = field(
+        default=0.0, metadata=spec(ge=0, doc="std per angle, or [roll, pitch, yaw]")
+    )
+    rate_dps: float | Vec3 = field(
+        default=0.0, metadata=spec(ge=0, doc="std per rate, deg/s, or [roll, pitch, yaw]")
+    )
     position_m: float = field(default=0.0, metadata=spec(ge=0, doc="std per axis"))
     velocity_ms: float = field(default=0.0, metadata=spec(ge=0, doc="std per axis"))
 
@@ -188,8 +192,8 @@ class BootConfig:
         metadata=spec(
             ge=0,
             le=600,
-            doc="s of vehicle time from boot until the EKF uses GPS and home is set "
-            "(ArduCopter's SITL: about 25 s); 0: ready at once",
+            doc="s of vehicle time from boot until the EKF uses GPS (ArduCopter 4.7's "
+            "SITL: 41.6 s; home is set at 0.48 of it); 0: ready at once",
         ),
     )
     throttle_high: bool = field(

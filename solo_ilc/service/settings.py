@@ -19,6 +19,7 @@ from solo_ilc.link.copter_modes import mode_number
 
 Vec3 = tuple[float, float, float]
 LearnAxes = Literal["all", "moving", "filtered"]
+LearningGain = Literal["fixed", "noise-adaptive"]
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,17 @@ class SafetyConfig:
             doc="m: a waypoint pass that strays this far (horizontally) from its planned "
             "position ends at once; the shipped missions' unlearned first pass stays within",
         ),
+    )
+    max_attitude_error_deg: Vec3 = field(
+        default=(20.0, 20.0, 45.0),
+        metadata=spec(
+            gt=0,
+            doc="deg per axis [roll, pitch, yaw]: a pass whose measured attitude stays this "
+            "far from the reference for max_attitude_error_s ends at once (strayed)",
+        ),
+    )
+    max_attitude_error_s: float = field(
+        default=0.2, metadata=spec(gt=0, le=5, doc="s: how long the error must persist")
     )
     min_altitude_m: float = field(
         default=1.5,
@@ -97,7 +109,7 @@ class PreflightConfig:
             gt=0,
             le=3600,
             doc="how long mode change, arming and take-off wait for refusals that clear "
-            "by themselves (ArduCopter's SITL needs about 25 s after boot)",
+            "by themselves (ArduCopter 4.7's SITL first arms 41.7 s after boot)",
         ),
     )
     retry_s: float = field(
@@ -238,6 +250,14 @@ class ArduCopterProfile:
             "the differenced angles' noise is not filtered away) or gustafsson (the filter "
             "alone); odd (filtfilt's odd extension) leaves them nearly raw, and sensor "
             "noise then walks the learned term there pass by pass"
+        ),
+    )
+    learning_gain: LearningGain = field(
+        default="noise-adaptive",
+        metadata=spec(
+            doc="fixed: every pass learns with lambda; noise-adaptive: lambda times the "
+            "share of the pass's S the last pass predicts (control.noise_gain), so noise "
+            "that does not repeat is not learned into u_ilc at the floor"
         ),
     )
     excitation_lean_deg: float = field(
