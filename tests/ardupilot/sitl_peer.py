@@ -116,16 +116,7 @@ def fly_on_sitl(
         + ("wait $side; " if beside else "")
         + "kill $sitl 2>/dev/null; wait $sitl 2>/dev/null; exit $rc"
     )  # fmt: skip
-    unshare = ["unshare", "-n"] if os.geteuid() == 0 else ["unshare", "-rn"]
-    # a session of its own: unshare execs sh, whose children (the SITL, fly, ``beside``)
-    # share its process group, so a timeout kills them all, not only sh
-    proc = subprocess.Popen([*unshare, "sh", "-c", script], start_new_session=True)
-    try:
-        returncode = proc.wait(timeout=timeout_s)
-    except BaseException:  # the timeout, or pytest's own (pytest-timeout) interrupting
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
-        raise
+    returncode = _in_namespace(script, timeout_s)
     out = (work / "fly.json").read_text() if (work / "fly.json").exists() else ""
     err = (work / "fly.err").read_text() if (work / "fly.err").exists() else ""
     return SitlFlight(returncode, json.loads(out) if out.strip() else None, run, work, err)
@@ -154,6 +145,19 @@ def run_beside_sitl(
         + f" > {out}/client.out 2> {out}/client.err; rc=$?; "
         "kill $sitl 2>/dev/null; wait $sitl 2>/dev/null; exit $rc"
     )  # fmt: skip
+    return _in_namespace(script, timeout_s), work
+
+
+def _in_namespace(script: str, timeout_s: float) -> int:
+    """``sh -c script`` in a network namespace of its own; its exit status. In a session of
+    its own too: unshare execs sh, whose children (the SITL, fly, a client) share its
+    process group, so a timeout, or pytest-timeout interrupting, kills them all, not sh
+    alone (which left the SITL and fly running)."""
     unshare = ["unshare", "-n"] if os.geteuid() == 0 else ["unshare", "-rn"]
-    proc = subprocess.run([*unshare, "sh", "-c", script], timeout=timeout_s, check=False)
-    return proc.returncode, work
+    proc = subprocess.Popen([*unshare, "sh", "-c", script], start_new_session=True)
+    try:
+        return proc.wait(timeout=timeout_s)
+    except BaseException:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        raise
