@@ -95,9 +95,14 @@ arducopter:                   # learning over ArduCopter's own loop: overrides o
   # pushes |1 - lambda T/G| past 1 at high frequency); these contract on the identified
   # loop (margin max |Q (1 - lambda T/G)| about 0.33) and are checked before the first
   # pass. Flown on the simulator, 10 passes of missions/solo-sine.yaml at dt 0.01: roll
-  # 35.1 -> 0.111, pitch 26.9 -> 0.079 deg s^2 (c 5, mu 2, lambda 0.5 with gyro rates:
-  # 107 -> 4.2, 82.6 -> 4.05); at dt 0.02 about the same (docs: README, fly).
-  c: [10.0, 10.0, 10.0]
+  # 35.1 -> 0.111, pitch 26.9 -> 0.079 deg s^2 at c 10 (c 5, mu 2, lambda 0.5 with gyro
+  # rates: 107 -> 4.2, 82.6 -> 4.05); at dt 0.02 about the same (docs: README, fly).
+  # Roll and pitch slide at c 20: what differs from pass to pass (no feedforward can
+  # learn it) is the floor, and a steeper surface rejects it within the pass. On
+  # ArduPilot's SITL (stock copter defaults, solo-sine) the floor halved: pass 9 roll 4.11
+  # -> 1.6 deg s^2 (ArduCopter alone 370). Yaw stays at 10: at c 20, mu 10 over a yaw loop
+  # modelled from the vehicle's parameters the SITL spun 180 deg (safety.max_attitude_*).
+  c: [20.0, 20.0, 10.0]
   mu: 5.0
   lambda: 0.7
   qfilter_hz: 2.0             # zero-phase Q-filter on u_ilc

@@ -6,7 +6,8 @@
 # roll and pitch. Not white noise on a clean vehicle: the part learning cannot remove sits
 # in the band the mission flies.
 # Here that part is a torque turbulence that differs every pass, sized so the simulator's
-# ArduCopter loop shows the same bands (sitl/conformance/attitude_stream.json holds the
+# ArduCopter loop shows the same bands under the controller the SITL flew (c 10, fixed
+# lambda; sitl/conformance/attitude_stream.json holds the
 # SITL's figures, tests/sitl/test_noise_stream.py holds the simulator to them).
 # white-noise.yaml is the white sensor noise of the paper-loop robustness runs.
 description: ArduPilot SITL's ATTITUDE stream, ArduCopter's loop, pass-to-pass turbulence
@@ -16,5 +17,5 @@ noise:                        # white, per axis [roll, pitch, yaw]
   attitude_deg: [0.0015, 0.0012, 0.00022]
   rate_dps: [0.06, 0.06, 0.0008]
 gusts:
-  torque_std: [0.00033, 0.00048, 0.00057]
+  torque_std: [0.00026, 0.00038, 0.00057]
   tau: 0.3

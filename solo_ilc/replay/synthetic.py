@@ -585,6 +585,7 @@ def fly_logged_run(
     TIMESYNC answers say each target arrived, as fly learns), and the next feedforward is
     stored."""
     from solo_ilc.log import controller_digest, read_iteration_log  # noqa: PLC0415
+    from solo_ilc.log.learning_record import learning_gain_record  # noqa: PLC0415
 
     digest = controller_digest(learner)
     ff = Feedforward.zeros(mission.reference, mission.digest, controller_sha256=digest)
@@ -596,12 +597,11 @@ def fly_logged_run(
             target_delay_ms=target_delay_ms,
         )  # fmt: skip
         flown.append(p)
-        if target_delay_ms is None:
-            S = learner.learn(p.x1, p.x2, p.valid)
-        else:
-            delay = read_iteration_log(p.path).learning_delay()
-            learner.u_ilc, S = learner.next_feedforward(p.x1, p.x2, p.valid, delay)
-            learner.iteration += 1
+        delay = None if target_delay_ms is None else read_iteration_log(p.path).learning_delay()
+        u, S = learner.next_feedforward(p.x1, p.x2, p.valid, delay)
+        meta = {"learning_gain": learning_gain_record(learner, S)}  # as fly records it
+        learner.u_ilc, learner.S_previous = u, S
+        learner.iteration += 1
         ff = Feedforward(
             learner.iteration,
             mission.dt,
@@ -610,6 +610,7 @@ def fly_logged_run(
             digest,
             source_log=p.path.name,
             S=S,
+            meta=meta,
         )
         save_feedforward(run_dir, ff)
     return flown

@@ -42,8 +42,10 @@ def _kind(tp: Any) -> tuple[Kind, Any]:
     """What a field holds, and for lists and optional values, the element type."""
     origin = get_origin(tp)
     if origin in (typing.Union, types.UnionType):
-        (inner,) = [a for a in get_args(tp) if a is not type(None)]
-        return _kind(inner)
+        inner = [a for a in get_args(tp) if a is not type(None)]
+        # a scalar or one per axis (float | Vec3): the per-axis list has more to get wrong
+        lists = [a for a in inner if get_origin(a) is tuple]
+        return _kind(lists[0] if len(inner) > 1 and lists else inner[0])
     if origin is tuple:
         return "list", get_args(tp)[0]
     if origin is Literal:

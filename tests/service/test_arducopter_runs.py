@@ -179,10 +179,11 @@ def test_under_sensor_noise_the_learned_term_stays_small_at_the_ends_and_on_the_
         odd = np.degrees(_relearned(p.log, qfilter_edges="odd"))[:3, :2]
         assert np.max(np.abs(odd)) > 1.0, odd
         # the still axis learns a small part of the noise the others would learn from it:
-        # the gain alone gives 0.29 of it, the lower cutoff takes it to about 0.2
+        # the gain alone gives 0.29 of it, the lower cutoff takes it to about 0.2 (both at
+        # their configured lambda: the noise-adaptive share would scale each by its own)
         mid = slice(200, -200)
-        still = _relearned(p.log)[mid, 2]
-        alike = _relearned(p.log, axis_lam=None, axis_qfilter_hz=None)[mid, 2]
+        still = _relearned(p.log, noise_gain=False)[mid, 2]
+        alike = _relearned(p.log, axis_lam=None, axis_qfilter_hz=None, noise_gain=False)[mid, 2]
         assert np.std(still) < 0.3 * np.std(alike), (np.std(still), np.std(alike))
 
 
@@ -194,7 +195,7 @@ def test_the_papers_gains_over_arducopters_loop_are_refused_with_the_numbers(
     text = (Path(__file__).resolve().parents[2] / "config" / "solo.yaml").read_text()
     # the arducopter profile set to Table 2's gains, without a Q-filter
     config.write_text(
-        text.replace("c: [10.0, 10.0, 10.0]", "c: [50.0, 50.0, 20.0]")
+        text.replace("c: [20.0, 20.0, 10.0]", "c: [50.0, 50.0, 20.0]")
         .replace("  mu: 5.0", "  mu: 10.0")
         .replace("  lambda: 0.7", "  lambda: 0.9")
         .replace("  qfilter_hz: 2.0 ", "  qfilter_hz: null ")

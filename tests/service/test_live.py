@@ -166,7 +166,7 @@ def test_a_viewer_decodes_the_pass_while_it_flies(watched: tuple[RunReport, Watc
     (metrics,) = viewer.messages[names.TOPIC_PASS]
     row = json.loads(metrics[1])
     # sent as the pass ended: before it was learned from
-    assert row == json.loads(json.dumps(p.as_json())) | {"learned": None}
+    assert row == json.loads(json.dumps(p.as_json())) | {"learned": None, "learning_gain": None}
     assert row["itae"] == p.itae and row["live_dropped"] == p.live_dropped
 
 

@@ -60,7 +60,7 @@ def test_a_bad_value_names_the_file_and_the_key(
 def test_the_shipped_sections_load_and_the_profile_overrides_the_controller() -> None:
     cfg = load_config()
     c = cfg.arducopter_controller()
-    assert (c.c, c.mu, c.lam, c.qfilter_hz) == ((10.0, 10.0, 10.0), 5.0, 0.7, 2.0)
+    assert (c.c, c.mu, c.lam, c.qfilter_hz) == ((20.0, 20.0, 10.0), 5.0, 0.7, 2.0)
     assert cfg.arducopter.rates == "difference" and cfg.arducopter.learn_axes == "filtered"
     assert (cfg.arducopter.still_lambda, cfg.arducopter.still_qfilter_hz) == (0.2, 1.5)
     assert cfg.arducopter.qfilter_edges == "tapered"

@@ -58,8 +58,9 @@ def test_over_the_wifi_profile_targets_are_timed_aimed_and_learned_from_where_th
     stored = load_feedforward(report.passes[0].learned or "").u_ilc
     np.testing.assert_array_equal(replay_mcap([report.passes[0].log]).feedforward.u_ilc, stored)
     assert [p.outcome for p in report.passes] == ["completed"] * 2
-    # without aiming, the same link flies pass 0 worse (measured 5x on solo-sine)
+    # without aiming, the same link flies pass 0 worse (measured 5x on solo-sine at c 10;
+    # at the shipped c 20 on roll and pitch the feedback takes more of the lag: 1.4x here)
     unaimed = _fly(tmp_path, "unaimed", False, iterations=1)
     assert unaimed.exit_code == 0, unaimed.stopped
     assert not np.any(read_iteration_log(unaimed.passes[0].log).samples.ahead)
-    assert _total(unaimed.passes[0]) > 2.0 * _total(report.passes[0])
+    assert _total(unaimed.passes[0]) > 1.2 * _total(report.passes[0])
