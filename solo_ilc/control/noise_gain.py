@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from solo_ilc.control.learning import AxisCutoffs, edge_taper
+from solo_ilc.control.learning import AxisCutoffs
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -36,8 +36,12 @@ Vec3 = tuple[float, float, float]
 # Never stop learning outright: a slow drift in the vehicle (battery, payload) still has
 # to reach u_ilc; at 0.1 and lambda 0.7 the noise learned is 4 % of the noise's variance.
 KAPPA_MIN = 0.1
-_EDGE_PERIODS = 1.0
-BAND_BINS = 6  # leave out a period of the cutoff at each end: the start state shows there
+_EDGE_PERIODS = 1.0  # leave out a period of the cutoff at each end: the start state shows there
+# rho is fitted per band of this many frequency bins (0.3 Hz over a 20 s pass), so a loop
+# that contracts each frequency by its own factor and phase is not taken for noise; the fit
+# takes some of the noise with it, so kappa reads high by up to (1 - kappa) / (m + 1): 0.14
+# on pure noise, 0.05 at a true 0.3 (tests/control/test_noise_gain.py)
+BAND_BINS = 6
 
 
 def repeatable_fraction(
@@ -67,14 +71,17 @@ def _axis_fraction(
     if hz is None or not 0.0 < hz < 0.5 / dt:
         return 1.0
     edge = round(_EDGE_PERIODS / (hz * dt))
-    use = known & (edge_taper(n, edge) >= 1.0)
-    if n <= 2 * edge + 2 or np.count_nonzero(use) < n // 2:
+    if n <= 2 * edge + 2:
+        return 1.0
+    use = known.copy()
+    use[:edge] = use[n - edge :] = False
+    if np.count_nonzero(use) < n // 2:
         return 1.0
     # the band Q passes, in the frequency domain: an unknown sample enters as 0
     a = np.fft.rfft(np.where(use, s, 0.0))
     b = np.fft.rfft(np.where(use, s_prev, 0.0))
     inside = np.fft.rfftfreq(n, dt) <= hz
-    a, b = a[inside][1:], b[inside][1:]  # the mean is left to the edges' taper
+    a, b = a[inside][1:], b[inside][1:]  # bin 0 left out: the zeroed ends bias the mean
     m = BAND_BINS
     if a.size < m:
         return 1.0

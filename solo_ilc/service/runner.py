@@ -703,7 +703,6 @@ class Run:
         mission = self._pass_mission(ff)
         learner.reference = mission.reference
         learner.u_ilc = np.array(ff.u_ilc)
-        learner.S_previous = ff.S
         learner.iteration = j
         path = log_path(self.rdir, j, baseline=baseline)
         vehicle_map = {
